@@ -123,8 +123,9 @@ fn with_stack_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
 
 impl<M: Model + ?Sized> Variational<'_, M> {
     /// `f` and `J·v_j`: the model's fused evaluation when it has one, else `f` and the dense
-    /// Jacobian times each vector. `sides` empty: not frozen.
-    #[inline]
+    /// Jacobian times each vector. `sides` empty: not frozen. Always inlined, like the model's
+    /// own evaluations, so that DOP853's AVX2 step loop compiles the tangent dynamics too.
+    #[inline(always)]
     fn eval(&self, t: f64, y: &[f64], sides: &[i8], dydt: &mut [f64]) {
         let (n, k) = (self.n, self.k);
         let (state, tangents) = y.split_at(n);
@@ -155,11 +156,13 @@ impl<M: Model + ?Sized> Model for Variational<'_, M> {
     fn dim(&self) -> usize {
         self.n * (1 + self.k)
     }
+    #[inline(always)]
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         self.eval(t, y, &[], dydt)
     }
     /// The state's stages stay on the step's branch (as in the plain integration), and so do
     /// the tangent dynamics when the model has a fused evaluation.
+    #[inline(always)]
     fn rhs_on_sides(&self, t: f64, y: &[f64], sides: &[i8], dydt: &mut [f64]) {
         self.eval(t, y, sides, dydt)
     }

@@ -2,7 +2,7 @@
 //! points of both backlash forms, and what event location buys on the dead zone.
 
 use gearsweep_solver::integrate::{AnyStepper, Method, Settings, Stepper};
-use gearsweep_solver::model::bevel::{BevelGear, DIM, XN};
+use gearsweep_solver::model::bevel::{BevelGear, DIM};
 use gearsweep_solver::model::params::BevelParams;
 use gearsweep_solver::model::Model;
 use gearsweep_solver::section::Strobe;
@@ -56,14 +56,18 @@ fn dop853_and_rk4_agree_on_poincare_points() {
     }
 }
 
-/// Issue 2: on the dead-zone model, with event location the Poincaré point converges in
-/// proportion to the tolerance (log-log slope ≈ 1: what local error control promises when the
-/// method keeps its order), and without it the error falls behind the tolerance (slope clearly
-/// below 1, and hundreds of times larger at tight tolerance): steps that straddle a kink lose the
-/// method's order and the controller cannot see it. Measured at ω_h = 1.96, where the teeth
+/// Issue 2: on the dead-zone model, with event location the error of the Poincaré point tracks
+/// the tolerance (what local error control promises when the method keeps its order): over six
+/// decades of tolerance the log-log slope is 1 and err/tol stays within a factor of 3. Without
+/// event location, steps that straddle a kink lose the method's order and the controller cannot
+/// see it: the error is erratic and about 20× larger at equal tolerance (median over the
+/// tolerances), while costing more evaluations. Measured at ω_h = 1.96, where the teeth
 /// separate and hit back sides during the transient, against a reference at tolerance 1e-14.
-/// Measured (docs/integrators.md): with events slope 0.96, error 1.2e-10 at tol 1e-10; without,
-/// slope 0.65, error 7e-8.
+///
+/// The ratio of medians is the robust statistic: the error without events depends on where the
+/// steps happen to fall relative to the kinks, so its slope between two tolerances varies from
+/// 0.7 to 1.0 with the last bits of the arithmetic (measured at ω_h = 1.95 … 2.2 and over 12 or
+/// 13 periods, docs/integrators.md), while err/tol was 10–250 without events and 0.3–2 with.
 #[test]
 fn event_location_keeps_high_order_on_the_dead_zone() {
     let mut p = BevelParams::preset("paper-deadzone").unwrap();
@@ -82,27 +86,84 @@ fn event_location_keeps_high_order_on_the_dead_zone() {
     };
     let (reference, _, events) = at(1e-14, true);
     assert!(events >= 10, "expected kink crossings, got {events}");
+    let tols: Vec<f64> = (6..=11).map(|e| 10f64.powi(-e)).collect();
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2])
+    };
     let mut out = Vec::new();
     for locate in [true, false] {
-        let (p1, n1, _) = at(1e-6, locate);
-        let (p2, n2, _) = at(1e-10, locate);
-        let e1 = max_diff(&p1, &reference).max(1e-16);
-        let e2 = max_diff(&p2, &reference).max(1e-16);
-        let slope = (e1 / e2).log10() / 4.0;
+        let (mut ratios, mut logs, mut evals) = (Vec::new(), Vec::new(), 0);
+        for &tol in &tols {
+            let (q, n, _) = at(tol, locate);
+            let err = max_diff(&q, &reference).max(1e-16);
+            ratios.push(err / tol);
+            logs.push((tol.log10(), err.log10()));
+            evals += n;
+        }
+        let n = logs.len() as f64;
+        let (mx, my) = logs
+            .iter()
+            .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x / n, b + y / n));
+        let slope = logs.iter().map(|&(x, y)| (x - mx) * (y - my)).sum::<f64>()
+            / logs.iter().map(|&(x, _)| (x - mx).powi(2)).sum::<f64>();
         println!(
-            "locate_events={locate}: err {e1:.2e} ({n1} evals) at tol 1e-6 → {e2:.2e} ({n2} evals) \
-             at 1e-10: slope in tolerance {slope:.2}; x_n = {:.6}",
-            p2[XN]
+            "locate_events={locate}: slope {slope:.2}, err/tol {:?}, {evals} evaluations in all",
+            ratios.iter().map(|r| format!("{r:.1}")).collect::<Vec<_>>()
         );
-        out.push((slope, e2));
+        out.push((slope, ratios, evals));
     }
-    let (s_ev, e_ev) = out[0];
-    let (s_no, e_no) = out[1];
-    assert!(s_ev > 0.85, "with events: slope {s_ev}");
-    assert!(s_no < s_ev - 0.15, "without events: slope {s_no} vs {s_ev}");
-    assert!(e_ev < 1e-9, "with events at tol 1e-10: error {e_ev:e}");
+    let (slope, with, evals_with) = &out[0];
+    let (_, without, evals_without) = &out[1];
+    assert!((0.9..1.1).contains(slope), "with events: slope {slope}");
+    let (lo, hi) = with
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+    assert!(hi / lo < 3.0 && hi < 5.0, "with events err/tol {with:?}");
+    let gain = median(without.clone()) / median(with.clone());
     assert!(
-        e_no > 100.0 * e_ev,
-        "without events the error should be far larger"
+        gain > 5.0,
+        "without events only {gain:.1}× the error: {without:?}"
     );
+    assert!(
+        evals_without > evals_with,
+        "{evals_without} vs {evals_with} evaluations"
+    );
+}
+
+/// Issue 6: DOP853's AVX2 copy of the step loop gives the same numbers as the baseline x86-64
+/// copy, bit for bit (Rust never fuses `a·b + c`, so the wider packing changes no rounding):
+/// the polynomial model and the dead zone with events and frozen sides, over hundreds of steps
+/// from the zero state. (The tangent-vector stepper of `lyapunov` is the same `Dop853`.)
+#[test]
+fn wide_and_baseline_step_loops_agree_bit_for_bit() {
+    use gearsweep_solver::integrate::dop853::Dop853;
+    let probe = Dop853::new(&Settings::default(), DIM, 0).set_wide_kernels(true);
+    if !probe {
+        eprintln!("this CPU has no AVX2 + FMA: only the baseline step loop exists here");
+        return;
+    }
+    for preset in ["paper", "paper-deadzone"] {
+        let mut p = BevelParams::preset(preset).unwrap();
+        p.omega_h = 1.96;
+        let gear = BevelGear::new(&p).unwrap();
+        let run = |wide: bool| {
+            let mut st = Dop853::new(&Settings::default(), DIM, gear.n_events());
+            assert_eq!(st.set_wide_kernels(wide), wide);
+            st.reset(0.0, &[0.0; DIM]);
+            let mut strobe = Strobe::for_model(&gear, 0.0).unwrap();
+            let mut pts = Vec::new();
+            strobe.run(&mut st, &gear, 60, &mut pts, None);
+            (pts, st.stats())
+        };
+        let (a, sa) = run(true);
+        let (b, sb) = run(false);
+        assert_eq!(sa, sb, "{preset}: step counters differ");
+        assert!(sa.accepted > 500, "{preset}: too short a test ({sa:?})");
+        let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(
+            same && a.len() == b.len(),
+            "{preset}: Poincaré points differ"
+        );
+    }
 }

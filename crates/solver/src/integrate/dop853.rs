@@ -321,6 +321,8 @@ pub struct Dop853 {
     /// Error of the last accepted step (PI memory).
     err_old: f64,
     rejected_last: bool,
+    /// Run the AVX2 + FMA copy of the step loop (the CPU has both).
+    wide: bool,
 }
 
 /// The continuous extension of one DOP853 step, borrowing the integrator's buffers.
@@ -386,6 +388,19 @@ const RD: [Row<12>; 4] = [row(&D[0]), row(&D[1]), row(&D[2]), row(&D[3])];
 /// whole blocks only: fixed-length straight-line code that the compiler packs into SSE2
 /// arithmetic (two registers per block), with one bounds check per stage and block.
 const BLOCK: usize = 4;
+
+/// Whether this CPU can run the AVX2 + FMA copy of the step loop (checked once per integrator;
+/// the check itself is a cached CPUID read).
+fn wide_kernels_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// `dim` rounded up to a whole number of blocks.
 fn padded(dim: usize) -> usize {
@@ -594,7 +609,16 @@ impl Dop853 {
             h_prop: 0.0,
             err_old: ERR_OLD_MIN,
             rejected_last: false,
+            wide: wide_kernels_available(),
         }
+    }
+
+    /// Choose the AVX2 copy of the step loop (`true`, the default where the CPU has AVX2 and
+    /// FMA) or the baseline x86-64 one; returns whether the AVX2 copy is now in use. Both give
+    /// the same numbers bit for bit: this exists to test that and to measure the difference.
+    pub fn set_wide_kernels(&mut self, on: bool) -> bool {
+        self.wide = on && wide_kernels_available();
+        self.wide
     }
 
     /// The step size the next step will try (before clipping to a requested time); `0` before
@@ -668,6 +692,7 @@ impl Dop853 {
     }
 
     /// One step of size `h` from `(t, y)`: stages 1..11, `y_new`, and the error estimate.
+    #[inline(always)]
     fn attempt<M: Model + ?Sized>(&mut self, model: &M, h: f64) -> Trial {
         let (dim, stride) = (self.dim, self.stride);
         if self.freeze {
@@ -769,6 +794,39 @@ impl Stepper for Dop853 {
     /// integrator only steps forward) and is reported as [`StopReason::StepTooSmall`]; a
     /// non-finite `t_end` as [`StopReason::NonFinite`].
     fn advance_to<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is only set when the running CPU reports AVX2 and FMA
+            // (`Dop853::new`, `Dop853::set_wide_kernels`).
+            return unsafe { self.advance_wide(model, t_end, observer) };
+        }
+        self.advance(model, t_end, observer)
+    }
+}
+
+impl Dop853 {
+    /// [`Dop853::advance`] compiled for AVX2 + FMA. The same operations in the same order (Rust
+    /// never contracts `a·b + c` into an FMA), so the same numbers bit for bit; only the packing
+    /// is wider (a block of 4 in one register).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_wide<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        self.advance(model, t_end, observer)
+    }
+
+    /// The body of [`Stepper::advance_to`], inlined into both the baseline and the AVX2 copy.
+    #[inline(always)]
+    fn advance<M: Model + ?Sized>(
         &mut self,
         model: &M,
         t_end: f64,

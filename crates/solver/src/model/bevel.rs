@@ -16,6 +16,7 @@
 
 use super::backlash::{dead_zone, dead_zone_slope, odd_poly, PolynomialFit};
 use super::params::{Backlash, BevelParams, Coupling, ParamError, HARMONICS};
+use super::trig;
 use super::{MeshInfo, Model};
 use faer::prelude::*;
 
@@ -171,7 +172,7 @@ impl BevelGear {
         let mut k = 1.0;
         let mut f = self.params.f_pm;
         if self.n_harm > 0 {
-            let (s1, c1) = (self.omega_h * t).sin_cos();
+            let (s1, c1) = trig::sin_cos(self.omega_h * t);
             let (mut cl, mut sl) = (c1, s1);
             for l in 0..self.n_harm {
                 // cos(lθ + φ) = cos lθ cos φ − sin lθ sin φ
@@ -189,7 +190,7 @@ impl BevelGear {
             }
         }
         if self.params.f_pv != 0.0 {
-            f += self.params.f_pv * (self.params.omega_f * t).cos();
+            f += self.params.f_pv * trig::sin_cos(self.params.omega_f * t).1;
         }
         (k, f)
     }
@@ -334,7 +335,9 @@ impl Model for BevelGear {
         DIM
     }
 
-    #[inline]
+    // Always inlined: the integrators' step loops then compile it with their own target
+    // features (DOP853's AVX2 copy), and the 12 stage calls need no call overhead.
+    #[inline(always)]
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         let (g, _) = self.backlash(y[XN]);
         self.rhs_with_g(t, y, g, dydt);
@@ -343,7 +346,7 @@ impl Model for BevelGear {
     /// Inside a step that started on a known side of `x_n = ±b`, the dead zone's branch of that
     /// side, continued across the surface (the integrator ends the step on the surface, so
     /// this only keeps stage values that overshoot it on the smooth branch).
-    #[inline]
+    #[inline(always)]
     fn rhs_on_sides(&self, t: f64, y: &[f64], sides: &[i8], dydt: &mut [f64]) {
         let (g, _) = self.backlash_on_sides(y[XN], sides);
         self.rhs_with_g(t, y, g, dydt);
@@ -361,7 +364,7 @@ impl Model for BevelGear {
     /// from the support rows through the unit lower-triangular mass matrix, as in `f` itself.
     /// `g` and `g'` come from the frozen branch (as in `rhs_on_sides`), so the tangent
     /// dynamics switch with the state; `dydt` is bit for bit that of `rhs_on_sides`.
-    #[inline]
+    #[inline(always)]
     fn rhs_and_tangents(
         &self,
         t: f64,

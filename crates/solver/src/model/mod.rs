@@ -9,6 +9,7 @@ pub mod bevel;
 pub mod params;
 pub mod physical;
 pub mod reference;
+pub mod trig;
 
 /// Where the gear mesh sits in a model's state, for contact analysis.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,183 @@
+//! `sin` and `cos` of the forcing phase, together, in about a third of libm's instructions.
+//!
+//! The bevel model evaluates one `sin_cos(ω_h τ)` per right-hand side (the higher harmonics follow
+//! by recurrence), and DOP853 evaluates 12 right-hand sides per step at 12 different stage times,
+//! so the phase cannot be carried from stage to stage. glibc's `sincos` took 142 instructions per
+//! call there, 22 % of a step (callgrind, `docs/performance.md`). This version does the same job
+//! for the arguments a sweep produces (|x| below 2^20·π/2 ≈ 1.6·10⁶, hundreds of thousands of
+//! forcing periods) with a Cody–Waite reduction by π/2 and fdlibm's minimax polynomials on
+//! [−π/4, π/4]; larger or non-finite arguments go to the standard library.
+//!
+//! Accuracy: within 1 ulp of the correctly rounded value, the reduced argument being carried in
+//! two parts (absolute error below 10⁻²⁰) (tested against the standard library on seeded
+//! random arguments, with the identities `sin² + cos² = 1` and odd/even symmetry). The model only
+//! needs absolute accuracy near 10⁻¹⁶, as the forcing is `1 + κ cos(…)`.
+//!
+//! The coefficients are published constants: the three-part split of π/2 and the kernel
+//! polynomials of fdlibm (`e_rem_pio2.c`, `k_sin.c`, `k_cos.c`, Sun Microsystems 1993), the same
+//! ones musl and glibc's generic code use.
+
+// The constants keep fdlibm's printed digits, so they can be checked against the source.
+#![allow(clippy::excessive_precision)]
+
+/// π/2 in three parts of 33 significant bits each (fdlibm `pio2_1`, `pio2_2`, `pio2_3`), so that
+/// `k · PIO2_1` and `k · PIO2_2` are exact for |k| < 2^20, plus the tail of the third.
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
+const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
+const PIO2_3T: f64 = 8.478_427_660_368_899_569_97e-32;
+
+/// Largest |k| for which the reduction above is exact (the products keep 53 bits).
+const K_MAX: f64 = 1_048_576.0; // 2^20
+
+/// Rounds to the nearest integer (ties to even) by adding and subtracting 1.5·2^52: SSE2 has no
+/// rounding instruction and `f64::round` would be a library call.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// sin kernel on [−π/4, π/4] (fdlibm `__kernel_sin`, |error| < 2^−58 of the polynomial).
+const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+
+/// cos kernel on [−π/4, π/4] (fdlibm `__kernel_cos`, |error| < 2^−58 of the polynomial).
+const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+/// `(sin x, cos x)`.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    let kf = (x * std::f64::consts::FRAC_2_PI + ROUND_MAGIC) - ROUND_MAGIC;
+    // Also false for NaN: those and the huge arguments take the library's full reduction.
+    if kf.is_nan() || kf.abs() >= K_MAX {
+        return x.sin_cos();
+    }
+    // r + y = x − k·π/2 in two parts: the products k·PIO2_1 and k·PIO2_2 are exact, so is the
+    // first difference (Sterbenz), and the second is an exact two-sum; the tail y then lets the
+    // kernels round once, as fdlibm's do.
+    let r1 = x - kf * PIO2_1;
+    let w = kf * PIO2_2;
+    let hi = r1 - w;
+    let bb = hi - r1;
+    let lo = ((r1 - (hi - bb)) + (-w - bb)) - kf * (PIO2_3 + PIO2_3T);
+    let r = hi + lo;
+    let y = (hi - r) + lo;
+    let z = r * r;
+    // sin(r + y) ≈ r + r³·p(r²) + y·(1 − r²/2), fdlibm's order of operations.
+    let v = z * r;
+    let q = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    let s = r - ((z * (0.5 * y - v * q) - y) - v * S1);
+    // cos(r + y) ≈ 1 − r²/2 + r⁴·p(r²) − r·y, with the rounding error of 1 − r²/2 added back.
+    let p = z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let hz = 0.5 * z;
+    let w1 = 1.0 - hz;
+    let c = w1 + (((1.0 - w1) - hz) + (p - r * y));
+    match (kf as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// SplitMix64: seeded, so a failure names a reproducible argument.
+    struct SplitMix(u64);
+    impl SplitMix {
+        fn unit(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Units in the last place between `a` and the reference `b`.
+    fn ulps(a: f64, b: f64) -> f64 {
+        let ulp = if b == 0.0 {
+            f64::MIN_POSITIVE
+        } else {
+            f64::EPSILON * 2f64.powi(b.abs().log2().floor() as i32)
+        };
+        (a - b).abs() / ulp
+    }
+
+    /// Against the standard library (glibc's sin/cos, correctly rounded in practice) on seeded
+    /// random arguments over the ranges a sweep reaches. Near a zero of sin or cos the result is
+    /// small and its ulp tiny, so there the absolute error is checked instead: the reduced
+    /// argument's own error (< 10⁻²⁰ absolute) is what the value inherits.
+    #[test]
+    fn matches_the_standard_library_on_random_arguments() {
+        let mut rng = SplitMix(0x5EED);
+        for &range in &[1.0, std::f64::consts::FRAC_PI_4, 10.0, 1e3, 1e5, 1.6e6] {
+            let (mut worst_ulp, mut worst_abs) = (0.0f64, 0.0f64);
+            for _ in 0..200_000 {
+                let x = (2.0 * rng.unit() - 1.0) * range;
+                let (s, c) = sin_cos(x);
+                let (s0, c0) = x.sin_cos();
+                for (v, r) in [(s, s0), (c, c0)] {
+                    worst_abs = worst_abs.max((v - r).abs());
+                    if r.abs() > 1e-3 {
+                        worst_ulp = worst_ulp.max(ulps(v, r));
+                    }
+                }
+            }
+            assert!(worst_ulp <= 1.0, "range {range}: {worst_ulp} ulp");
+            assert!(
+                worst_abs <= 1.2e-16,
+                "range {range}: {worst_abs:e} absolute"
+            );
+        }
+    }
+
+    #[test]
+    fn identities_and_quadrant_boundaries() {
+        let mut rng = SplitMix(7);
+        for _ in 0..100_000 {
+            let x = (2.0 * rng.unit() - 1.0) * 1e4;
+            let (s, c) = sin_cos(x);
+            assert!((s * s + c * c - 1.0).abs() <= 3.0 * f64::EPSILON, "x = {x}");
+            // sin is odd and cos even, bit for bit: the reduction and the kernels are symmetric.
+            let (sm, cm) = sin_cos(-x);
+            assert_eq!((sm, cm), (-s, c), "x = {x}");
+        }
+        // Exact values and the switch between quadrants at k·π/2 ± tiny.
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        for k in -40i32..40 {
+            let x = k as f64 * std::f64::consts::FRAC_PI_2;
+            for dx in [-1e-9, 0.0, 1e-9] {
+                let (s, c) = sin_cos(x + dx);
+                let (s0, c0) = (x + dx).sin_cos();
+                assert!(
+                    (s - s0).abs() <= 1.2e-16,
+                    "sin at {k}·π/2 {dx:+e}: {s} vs {s0}"
+                );
+                assert!(
+                    (c - c0).abs() <= 1.2e-16,
+                    "cos at {k}·π/2 {dx:+e}: {c} vs {c0}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn outside_the_fast_range_defers_to_the_library() {
+        for x in [3e6, -1e9, 1e300, f64::MAX] {
+            assert_eq!(sin_cos(x), x.sin_cos(), "x = {x}");
+        }
+        let (s, c) = sin_cos(f64::NAN);
+        assert!(s.is_nan() && c.is_nan());
+        let (s, c) = sin_cos(f64::INFINITY);
+        assert!(s.is_nan() && c.is_nan());
+    }
+}
