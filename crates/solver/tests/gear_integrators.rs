@@ -2,10 +2,10 @@
 //! points of both backlash forms, and what event location buys on the dead zone.
 
 use gearsweep_solver::integrate::{AnyStepper, Method, Settings, Stepper};
-use gearsweep_solver::model::bevel::{BevelGear, DIM};
+use gearsweep_solver::model::bevel::{BevelGear, DIM, VN, XN};
 use gearsweep_solver::model::params::BevelParams;
 use gearsweep_solver::model::Model;
-use gearsweep_solver::section::Strobe;
+use gearsweep_solver::section::{Strobe, TimeSeries};
 
 fn poincare(gear: &BevelGear, settings: &Settings, periods: usize) -> (Vec<f64>, u64, u64) {
     let mut st = AnyStepper::new(settings, DIM, gear.n_events());

@@ -339,6 +339,8 @@ struct StepDense<'a, M: ?Sized> {
     k: &'a [f64],
     sides: Option<&'a [i8]>,
     work: &'a RefCell<DenseWork>,
+    /// Evaluate with the AVX2 copy (as the integrator's step loop).
+    wide: bool,
 }
 
 /// The nonzero entries of one tableau row as fixed-length arrays: the stage indices `j` and the
@@ -418,6 +420,32 @@ fn stage_vec<'a>(k_main: &'a [f64], k_extra: &'a [f64], j: usize, stride: usize)
     }
 }
 
+/// The stage vectors named by a row's indices `j`. A plain loop rather than `array::from_fn`,
+/// whose (fallible) closure was not always inlined and then cost a call per stage.
+#[inline(always)]
+fn stage_vecs<'a, const N: usize>(
+    k_main: &'a [f64],
+    k_extra: &'a [f64],
+    j: &[usize; N],
+    stride: usize,
+) -> [&'a [f64]; N] {
+    let mut ks: [&[f64]; N] = [&[]; N];
+    for m in 0..N {
+        ks[m] = stage_vec(k_main, k_extra, j[m], stride);
+    }
+    ks
+}
+
+/// Block `b` of each of `vs` (a plain loop, as in [`stage_vecs`]).
+#[inline(always)]
+fn blocks<'a, const N: usize>(vs: &[&'a [f64]; N], b: usize) -> [&'a [f64; BLOCK]; N] {
+    let mut out: [&[f64; BLOCK]; N] = [&[0.0; BLOCK]; N];
+    for m in 0..N {
+        out[m] = block(vs[m], b);
+    }
+    out
+}
+
 /// Block `b` of `v`.
 #[inline(always)]
 fn block(v: &[f64], b: usize) -> &[f64; BLOCK] {
@@ -431,7 +459,7 @@ fn block(v: &[f64], b: usize) -> &[f64; BLOCK] {
 /// block.
 #[inline(always)]
 fn block_sum<const N: usize>(ks: &[&[f64]; N], a: &[f64; N], b: usize) -> [f64; BLOCK] {
-    let kb: [&[f64; BLOCK]; N] = std::array::from_fn(|m| block(ks[m], b));
+    let kb = blocks(ks, b);
     let mut s = [0.0; BLOCK];
     for l in 0..BLOCK {
         s[l] = a[0] * kb[0][l];
@@ -456,7 +484,7 @@ fn combine<const N: usize>(
     k_extra: &[f64],
 ) {
     let stride = out.len();
-    let ks: [&[f64]; N] = std::array::from_fn(|m| stage_vec(k_main, k_extra, row.j[m], stride));
+    let ks = stage_vecs(k_main, k_extra, &row.j, stride);
     match y {
         Some(y) => {
             for (b, (o, yb)) in out
@@ -468,14 +496,20 @@ fn combine<const N: usize>(
                 // being distinct (the compiler cannot see that once this is inlined).
                 let s = block_sum(&ks, &row.a, b);
                 let yb = block(yb, 0);
-                let r: [f64; BLOCK] = std::array::from_fn(|l| yb[l] + h * s[l]);
+                let mut r = [0.0; BLOCK];
+                for l in 0..BLOCK {
+                    r[l] = yb[l] + h * s[l];
+                }
                 o.copy_from_slice(&r);
             }
         }
         None => {
             for (b, o) in out.chunks_exact_mut(BLOCK).enumerate() {
                 let s = block_sum(&ks, &row.a, b);
-                let r: [f64; BLOCK] = std::array::from_fn(|l| h * s[l]);
+                let mut r = [0.0; BLOCK];
+                for l in 0..BLOCK {
+                    r[l] = h * s[l];
+                }
                 o.copy_from_slice(&r);
             }
         }
@@ -506,6 +540,7 @@ fn eval_stage<M: Model + ?Sized, const N: usize>(
 
 impl<M: Model + ?Sized> StepDense<'_, M> {
     /// The three extra stages and the coefficients of the 7th-order interpolant.
+    #[inline(always)]
     fn build(&self, w: &mut DenseWork) {
         let (dim, stride) = (self.dim, self.stride);
         let DenseWork {
@@ -543,6 +578,28 @@ impl<M: Model + ?Sized> DenseOutput for StepDense<'_, M> {
         self.t1
     }
     fn eval(&self, t: f64, y: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is copied from the integrator, which sets it only when the CPU
+            // reports AVX2 and FMA.
+            return unsafe { self.eval_wide(t, y) };
+        }
+        self.eval_at(t, y)
+    }
+}
+
+impl<M: Model + ?Sized> StepDense<'_, M> {
+    /// [`StepDense::eval_at`] (and the lazy build) compiled for AVX2 + FMA: the same numbers,
+    /// as for [`Dop853::advance_wide`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn eval_wide(&self, t: f64, y: &mut [f64]) {
+        self.eval_at(t, y)
+    }
+
+    /// The interpolant at `t`, block by block (Hairer's `contd8` formula per component).
+    #[inline(always)]
+    fn eval_at(&self, t: f64, y: &mut [f64]) {
         let mut w = self.work.borrow_mut();
         if !w.ready {
             self.build(&mut w);
@@ -551,16 +608,27 @@ impl<M: Model + ?Sized> DenseOutput for StepDense<'_, M> {
         let h = self.h;
         let s = (t - self.t0) / h;
         let s1 = 1.0 - s;
-        let c = &w.cont;
-        let k0 = &self.k[..dim];
-        let kf = &self.k[K_FSAL * stride..K_FSAL * stride + dim];
-        for i in 0..dim {
-            let r2 = self.y1[i] - self.y0[i];
-            let r3 = h * k0[i] - r2;
-            let r4 = r2 - h * kf[i] - r3;
-            let conpar =
-                c[i] + s * (c[stride + i] + s1 * (c[2 * stride + i] + s * c[3 * stride + i]));
-            y[i] = self.y0[i] + s * (r2 + s1 * (r3 + s * (r4 + s1 * conpar)));
+        let c = &w.cont[..4 * stride];
+        let (y0, y1) = (&self.y0[..stride], &self.y1[..stride]);
+        let k0 = &self.k[..stride];
+        let kf = &self.k[K_FSAL * stride..(K_FSAL + 1) * stride];
+        for (b, out) in y[..dim].chunks_mut(BLOCK).enumerate() {
+            let (y0b, y1b, k0b, kfb) = (block(y0, b), block(y1, b), block(k0, b), block(kf, b));
+            let cb = [
+                block(c, b),
+                block(&c[stride..], b),
+                block(&c[2 * stride..], b),
+                block(&c[3 * stride..], b),
+            ];
+            let mut r = [0.0; BLOCK];
+            for l in 0..BLOCK {
+                let r2 = y1b[l] - y0b[l];
+                let r3 = h * k0b[l] - r2;
+                let r4 = r2 - h * kfb[l] - r3;
+                let conpar = cb[0][l] + s * (cb[1][l] + s1 * (cb[2][l] + s * cb[3][l]));
+                r[l] = y0b[l] + s * (r2 + s1 * (r3 + s * (r4 + s1 * conpar)));
+            }
+            out.copy_from_slice(&r[..out.len()]);
         }
     }
 }
@@ -717,9 +785,9 @@ impl Dop853 {
         // (packed); the two sums of squares in a second, scalar pass, so that they are added in
         // component order.
         let k = &self.k[..];
-        let kb: [&[f64]; 8] = std::array::from_fn(|m| stage_vec(k, &[], RB.j[m], stride));
-        let ke: [&[f64]; 8] = std::array::from_fn(|m| stage_vec(k, &[], RE5.j[m], stride));
-        let kh: [&[f64]; 3] = std::array::from_fn(|m| stage_vec(k, &[], RBHH.j[m], stride));
+        let kb = stage_vecs(k, &[], &RB.j, stride);
+        let ke = stage_vecs(k, &[], &RE5.j, stride);
+        let kh = stage_vecs(k, &[], &RBHH.j, stride);
         let (atol, rtol) = (self.atol, self.rtol);
         let (q5, q3) = self.err_terms.split_at_mut(stride);
         for (b, ((y1b, y0b), (q5b, q3b))) in self
@@ -731,7 +799,7 @@ impl Dop853 {
         {
             let sb = block_sum(&kb, &RB.a, b);
             let s5 = block_sum(&ke, &RE5.a, b);
-            let hb: [&[f64; BLOCK]; 3] = std::array::from_fn(|m| block(kh[m], b));
+            let hb = blocks(&kh, b);
             let mut e3 = sb;
             for (&a, hm) in RBHH.a.iter().zip(&hb) {
                 for l in 0..BLOCK {
@@ -739,12 +807,13 @@ impl Dop853 {
                 }
             }
             let y0b = block(y0b, 0);
-            let y1: [f64; BLOCK] = std::array::from_fn(|l| y0b[l] + h * sb[l]);
-            let sc: [f64; BLOCK] = std::array::from_fn(|l| {
-                (atol + rtol * y0b[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE)
-            });
-            let r5: [f64; BLOCK] = std::array::from_fn(|l| s5[l] / sc[l]);
-            let r3: [f64; BLOCK] = std::array::from_fn(|l| e3[l] / sc[l]);
+            let (mut y1, mut r5, mut r3) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+            for l in 0..BLOCK {
+                y1[l] = y0b[l] + h * sb[l];
+                let sc = (atol + rtol * y0b[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
+                r5[l] = s5[l] / sc;
+                r3[l] = e3[l] / sc;
+            }
             y1b.copy_from_slice(&y1);
             q5b.copy_from_slice(&r5);
             q3b.copy_from_slice(&r3);
@@ -953,6 +1022,7 @@ impl Dop853 {
                     k: &self.k,
                     sides: self.freeze.then_some(&self.sides[..]),
                     work: &self.dense,
+                    wide: self.wide,
                 };
                 let verdict = self.events.after_step(
                     model,
@@ -989,6 +1059,7 @@ impl Dop853 {
                     k: &self.k,
                     sides: self.freeze.then_some(&self.sides[..]),
                     work: &self.dense,
+                    wide: self.wide,
                 };
                 observer(&view);
             }
