@@ -152,18 +152,22 @@ fn wide_and_baseline_step_loops_agree_bit_for_bit() {
             assert_eq!(st.set_wide_kernels(wide), wide);
             st.reset(0.0, &[0.0; DIM]);
             let mut strobe = Strobe::for_model(&gear, 0.0).unwrap();
+            // A dense series too, so the interpolant's own AVX2 copy is compared as well.
+            let mut series = TimeSeries::new(DIM, 32, &[XN, VN], &[VN]).unwrap();
             let mut pts = Vec::new();
-            strobe.run(&mut st, &gear, 60, &mut pts, None);
-            (pts, st.stats())
+            strobe.run(&mut st, &gear, 60, &mut pts, Some(&mut series));
+            let dense = [series.column(0), series.column(1), series.derivative(0)].concat();
+            (pts, dense, st.stats())
         };
-        let (a, sa) = run(true);
-        let (b, sb) = run(false);
+        let (a, da, sa) = run(true);
+        let (b, db, sb) = run(false);
         assert_eq!(sa, sb, "{preset}: step counters differ");
         assert!(sa.accepted > 500, "{preset}: too short a test ({sa:?})");
-        let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
-        assert!(
-            same && a.len() == b.len(),
-            "{preset}: Poincaré points differ"
-        );
+        let bits = |u: &[f64], v: &[f64]| {
+            u.len() == v.len() && u.iter().zip(v).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        assert!(bits(&a, &b), "{preset}: Poincaré points differ");
+        assert_eq!(da.len(), 3 * 60 * 32);
+        assert!(bits(&da, &db), "{preset}: dense output differs");
     }
 }
