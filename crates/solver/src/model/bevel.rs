@@ -58,6 +58,9 @@ pub struct BevelGear {
     /// Number of harmonics to generate by recurrence.
     n_harm: usize,
     poly: Option<[f64; 4]>,
+    /// 1/b: the polynomial's argument x/b is taken as x·(1/b), a multiplication instead of a
+    /// division on each right-hand side's critical path (the two differ by at most an ulp).
+    inv_b: f64,
     fit: Option<PolynomialFit>,
     warnings: Vec<String>,
 }
@@ -130,6 +133,7 @@ impl BevelGear {
             eps_cs,
             n_harm: n_kappa.max(n_eps),
             poly,
+            inv_b: 1.0 / p.b,
             fit,
             warnings: Vec::new(),
         };
@@ -184,6 +188,9 @@ impl BevelGear {
                     let (a, b) = self.eps_cs[l];
                     f += a * cl - b * sl;
                 }
+                if l + 1 == self.n_harm {
+                    break;
+                }
                 let cn = cl * c1 - sl * s1;
                 sl = sl * c1 + cl * s1;
                 cl = cn;
@@ -202,7 +209,7 @@ impl BevelGear {
         match &self.poly {
             None => (dead_zone(x, b), dead_zone_slope(x, b)),
             Some(a) => {
-                let (p, dp) = odd_poly(a, x / b);
+                let (p, dp) = odd_poly(a, x * self.inv_b);
                 (b * p, dp)
             }
         }
