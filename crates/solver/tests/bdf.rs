@@ -769,3 +769,204 @@ fn method_bdf_wires_through_any_stepper_and_caps_the_order() {
     let err = (any.y()[0] - ex[0]).hypot(any.y()[1] - ex[1]);
     assert!(err < 3.0 * 1e-9 * any.stats().accepted as f64, "{err}");
 }
+
+/// The `paper-stiff` preset, linearised in contact (`BevelGear::linear_eigenvalues`): all
+/// eigenvalues in the left half-plane, a stiffness ratio ≥ 10³, and every fast one real.
+/// Independent reference: with the x_n → support coupling removed the Jacobian is block
+/// triangular and the supports' eigenvalues are exactly the roots −ζ_i ± √(ζ_i² − k_i) of
+/// `q'' + 2ζ_i q' + k_i q = 0`; the coupling (k_h ≈ 0.5 against k_i ≈ 1200) moves them little.
+#[test]
+fn paper_stiff_is_stiff_with_overdamped_real_fast_modes() {
+    use gearsweep_solver::model::bevel::BevelGear;
+    use gearsweep_solver::model::params::BevelParams;
+    let p = BevelParams::preset("paper-stiff").expect("preset exists");
+    let gear = BevelGear::new(&p).expect("valid");
+    assert!(gear.warnings().is_empty(), "{:?}", gear.warnings());
+    let mut ev = gear.linear_eigenvalues();
+    assert_eq!(ev.len(), 14);
+    ev.sort_by(|a, b| a.0.hypot(a.1).total_cmp(&b.0.hypot(b.1)));
+    for &(re, im) in &ev {
+        println!("λ = {re:+.5} {im:+.5}i  |λ| = {:.5}", re.hypot(im));
+        assert!(re < 0.0, "unstable eigenvalue {re} {im}");
+    }
+    let modulus = |z: (f64, f64)| z.0.hypot(z.1);
+    let (slowest, fastest) = (ev[0], ev[13]);
+    let ratio = modulus(fastest) / modulus(slowest);
+    let re_ratio = ev.iter().map(|z| -z.0).fold(0.0, f64::max)
+        / ev.iter().map(|z| -z.0).fold(f64::INFINITY, f64::min);
+    println!("stiffness ratio |λ|max/|λ|min = {ratio:.1}, max/min |Re λ| = {re_ratio:.1}");
+    assert!(ratio >= 1e3, "{ratio}");
+    assert!(re_ratio >= 1e3, "{re_ratio}");
+    // The slowest pair is the lightly damped mesh mode, complex; everything else is real.
+    assert!(slowest.1.abs() > 0.5 && (-slowest.0 / modulus(slowest)) < 0.1);
+    let mut uncoupled = Vec::new();
+    for i in 0..6 {
+        let (z, k) = (p.zeta[i], p.k[i]);
+        assert!(
+            z / k.sqrt() > 5.0,
+            "support {i}: modal damping ratio {}",
+            z / k.sqrt()
+        );
+        let s = (z * z - k).sqrt();
+        uncoupled.push(-z - s);
+        uncoupled.push(-z + s);
+    }
+    uncoupled.sort_by(|a, b| b.total_cmp(a));
+    let mut worst = 0.0f64;
+    for (&(re, im), want) in ev[2..].iter().zip(&uncoupled) {
+        assert!(
+            im.abs() <= 1e-12 * re.abs(),
+            "a support eigenvalue is complex: {re} {im}"
+        );
+        let rel = ((re - want) / want).abs();
+        worst = worst.max(rel);
+        assert!(rel < 2e-3, "{re} vs uncoupled root {want} (rel. {rel:.2e})");
+    }
+    println!("largest relative shift from the uncoupled support roots: {worst:.2e}");
+}
+
+/// Stroboscopic points of `periods` periods of `model` from `y0` with `method` at `tol`, and the
+/// counters of the run.
+fn strobe_run(
+    model: &gearsweep_solver::model::bevel::BevelGear,
+    method: Method,
+    tol: f64,
+    y0: &[f64],
+    periods: usize,
+) -> (Vec<f64>, Stats) {
+    use gearsweep_solver::integrate::AnyStepper;
+    use gearsweep_solver::section::Strobe;
+    let s = Settings {
+        method,
+        ..settings(tol, tol)
+    };
+    let mut st = AnyStepper::new(&s, model.dim(), model.n_events());
+    st.reset(0.0, y0);
+    let mut strobe = Strobe::for_model(model, 0.0).expect("forced model");
+    let mut pts = Vec::new();
+    assert_eq!(
+        strobe.run(&mut st, model, periods, &mut pts, None),
+        StopReason::Reached
+    );
+    (pts, st.stats())
+}
+
+/// Where BDF wins, and why: on `paper-stiff` DOP853's step is set by the stability limit of the
+/// fast support eigenvalues (|λ| ≈ 1079), so its step count hardly depends on the tolerance and
+/// its mean step times |λ|max stays at the size of its stability interval (a few units); on
+/// `paper` its steps follow the tolerance. BDF's steps follow the tolerance on both, and on
+/// `paper-stiff` are far longer than 1/|λ|max. Both methods give the same Poincaré points (to the
+/// tolerance), and BDF needs a Jacobian only rarely and refactorises on few steps.
+#[test]
+fn dop853_is_stability_limited_on_paper_stiff_and_bdf_is_not() {
+    use gearsweep_solver::model::bevel::{BevelGear, DIM};
+    use gearsweep_solver::model::params::BevelParams;
+    let dop = Method::Dop853;
+    let bdf = Method::Bdf { max_order: 5 };
+    let periods = 20;
+    let gear = |preset: &str| {
+        let mut p = BevelParams::preset(preset).expect("preset exists");
+        p.omega_h = 1.5;
+        BevelGear::new(&p).expect("valid")
+    };
+    let stiff = gear("paper-stiff");
+    let lambda_max = stiff
+        .linear_eigenvalues()
+        .iter()
+        .map(|z| z.0.hypot(z.1))
+        .fold(0.0, f64::max);
+    let span = periods as f64 * stiff.forcing_period().expect("forced");
+    // Onto the attractor first (the mesh mode decays as e^{−0.04 τ}).
+    let (pts, _) = strobe_run(&stiff, dop, 1e-10, &[0.0; DIM], 60);
+    let y0 = pts[pts.len() - DIM..].to_vec();
+
+    let (reference, d10) = strobe_run(&stiff, dop, 1e-10, &y0, periods);
+    let (_, d6) = strobe_run(&stiff, dop, 1e-6, &y0, periods);
+    let (b8_pts, b8) = strobe_run(&stiff, bdf, 1e-8, &y0, periods);
+    let (_, b6) = strobe_run(&stiff, bdf, 1e-6, &y0, periods);
+    let (b10_pts, b10) = strobe_run(&stiff, bdf, 1e-10, &y0, periods);
+    let mean_step = |s: &Stats| span / s.accepted as f64;
+    println!(
+        "paper-stiff, {periods} periods: DOP853 tol 1e-6 {} steps (h·|λ|max = {:.2}), 1e-10 {} \
+         steps (h·|λ|max = {:.2}); BDF 1e-6 {} steps (h·|λ|max = {:.1}), 1e-8 {b8:?}, 1e-10 {}",
+        d6.accepted,
+        mean_step(&d6) * lambda_max,
+        d10.accepted,
+        mean_step(&d10) * lambda_max,
+        b6.accepted,
+        mean_step(&b6) * lambda_max,
+        b10.accepted,
+    );
+    // Stability-limited: 10⁴ times tighter costs DOP853 under 1.5 times the steps, and its step
+    // stays within its real stability interval (about 6 for DOP853) over |λ|max.
+    assert!(d10.accepted < d6.accepted * 3 / 2, "{d6:?} {d10:?}");
+    assert!(mean_step(&d6) * lambda_max < 8.0, "{d6:?}");
+    // BDF: accuracy-limited (more steps for tighter tolerances), steps far beyond 1/|λ|max.
+    assert!(b10.accepted > 2 * b6.accepted, "{b6:?} {b10:?}");
+    assert!(mean_step(&b6) * lambda_max > 20.0, "{b6:?}");
+    assert!(8 * b6.accepted < d6.accepted, "{b6:?} {d6:?}");
+    assert!(2 * b8.accepted < d6.accepted, "{b8:?} {d6:?}");
+    // Jacobians only when Newton fails with a fresh factorisation; refactorisations on a
+    // minority of the steps.
+    assert!(
+        b8.jac_evals <= 3 && b8.lu_decomps * 5 < b8.accepted,
+        "{b8:?}"
+    );
+
+    // On `paper` DOP853 is accuracy-limited: its steps follow the tolerance.
+    let paper = gear("paper");
+    let (_, p6) = strobe_run(&paper, dop, 1e-6, &y0, periods);
+    let (_, p10) = strobe_run(&paper, dop, 1e-10, &y0, periods);
+    println!(
+        "paper, {periods} periods: DOP853 tol 1e-6 {} steps, 1e-10 {} steps",
+        p6.accepted, p10.accepted
+    );
+    assert!(p10.accepted > 2 * p6.accepted, "{p6:?} {p10:?}");
+
+    // Same Poincaré points: BDF against DOP853 at 1e-10, errors shrinking with the tolerance.
+    let dev = |pts: &[f64]| {
+        pts.iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let (e8, e10) = (dev(&b8_pts), dev(&b10_pts));
+    println!(
+        "BDF vs DOP853 (1e-10) Poincaré points: max deviation {e8:.2e} at 1e-8, {e10:.2e} at 1e-10"
+    );
+    assert!(e8 < 1e-6 && e10 < 1e-8 && e10 < e8 / 10.0, "{e8:e} {e10:e}");
+}
+
+/// `set_state` restarts from the new state but keeps the Jacobian: no Jacobian evaluation after
+/// it on a linear problem (where the kept one is exact), unlike `reset`, and the solution
+/// continues correctly from the new state (exact matrix exponential).
+#[test]
+fn set_state_keeps_the_jacobian_and_restarts_from_the_new_state() {
+    let model = Rotation { a: 0.2, w: 1.5 };
+    let mut bdf = Bdf::new(&settings(1e-9, 1e-9), 2, 0);
+    bdf.reset(0.0, &[1.0, 0.0]);
+    assert_eq!(
+        bdf.advance_to(&model, 1.0, &mut no_observer()),
+        StopReason::Reached
+    );
+    assert_eq!(bdf.stats().jac_evals, 1);
+    let y1 = [0.3, -0.7];
+    bdf.set_state(&y1);
+    assert_eq!(bdf.t(), 1.0);
+    assert_eq!(bdf.stats(), Stats::default());
+    assert_eq!(
+        bdf.advance_to(&model, 3.0, &mut no_observer()),
+        StopReason::Reached
+    );
+    assert_eq!(bdf.stats().jac_evals, 0, "{:?}", bdf.stats());
+    let ex = model.exact(2.0, y1);
+    let err = (bdf.y()[0] - ex[0]).hypot(bdf.y()[1] - ex[1]);
+    assert!(err < 1e-7, "{err}");
+    // A reset forgets it.
+    bdf.reset(3.0, &y1);
+    assert_eq!(
+        bdf.advance_to(&model, 4.0, &mut no_observer()),
+        StopReason::Reached
+    );
+    assert_eq!(bdf.stats().jac_evals, 1);
+}

@@ -31,11 +31,15 @@
 //! # Linear algebra
 //!
 //! The iteration matrix is factorised with faer's partial-pivoting LU (`Par::Seq`) into a buffer
-//! allocated in [`Bdf::new`]; the solves use a preallocated `MemBuffer`. The factorisation is
-//! reused across steps until `h/α_k` drifts by more than 30 % (the correction is then rescaled,
-//! as in CVODE, to compensate for the stale coefficient). The Jacobian comes from
-//! [`Model::jacobian`], or forward differences when the model has none; it is re-evaluated only
-//! when Newton fails to converge with a Jacobian from an earlier step.
+//! allocated in [`Bdf::new`]; the solves are a plain forward/back substitution on those packed
+//! factors (faer's general solve costs more in set-up than in arithmetic at 14 states). The
+//! factorisation is reused across steps until `h/α_k` drifts by more than 30 % (the correction
+//! is then rescaled, as in CVODE, to compensate for the stale coefficient). The Jacobian comes
+//! from [`Model::jacobian`], or forward differences when the model has none. When Newton fails
+//! to converge, the matrix is first refactorised with the current `h/α_k` (for stiff components
+//! a stale coefficient, not a stale Jacobian, is what slows convergence), and only if it fails
+//! again with a Jacobian from an earlier step is the Jacobian re-evaluated. `set_state` keeps
+//! the Jacobian (a Lyapunov run renormalises its tangent vectors every period).
 //!
 //! # Landing, events and restarts
 //!
@@ -61,9 +65,8 @@
 use super::{DenseOutput, Method, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::lu::partial_pivoting::{factor as lu_factor, solve as lu_solve};
-use faer::perm::PermRef;
-use faer::{MatMut, MatRef, Par};
+use faer::linalg::lu::partial_pivoting::factor as lu_factor;
+use faer::{MatMut, Par};
 
 /// Highest order supported.
 pub const MAX_ORDER: usize = 5;
@@ -361,6 +364,8 @@ pub struct Bdf {
     lu: Vec<f64>,
     perm_fwd: Vec<usize>,
     perm_inv: Vec<usize>,
+    /// Scratch of the triangular solves.
+    solve_tmp: Vec<f64>,
     lu_c: f64,
     lu_valid: bool,
     jac_valid: bool,
@@ -400,12 +405,7 @@ impl Bdf {
             0.0
         };
         let req =
-            lu_factor::lu_in_place_scratch::<usize, f64>(dim, dim, Par::Seq, Default::default())
-                .or(lu_solve::solve_in_place_scratch::<usize, f64>(
-                    dim,
-                    1,
-                    Par::Seq,
-                ));
+            lu_factor::lu_in_place_scratch::<usize, f64>(dim, dim, Par::Seq, Default::default());
         Bdf {
             dim,
             n_events,
@@ -455,6 +455,7 @@ impl Bdf {
             lu: vec![0.0; dim * dim],
             perm_fwd: vec![0; dim],
             perm_inv: vec![0; dim],
+            solve_tmp: vec![0.0; dim],
             lu_c: f64::NAN,
             lu_valid: false,
             jac_valid: false,
@@ -648,13 +649,37 @@ impl Bdf {
         self.lu_valid = true;
     }
 
-    /// Solves `(I − c_lu J) x = dy` in place.
+    /// Solves `(I − c_lu J) x = dy` in place, by substitution on faer's packed factors
+    /// (`P A = L U`, `(P b)_i = b_{perm_fwd[i]}`, L unit lower, column-major). Written out
+    /// rather than through faer's general solve, whose per-call set-up cost several times the
+    /// arithmetic at these sizes (14 states for the gear model): the solve runs once per Newton
+    /// iteration, the factorisation only on refactorisation.
     fn solve_in_place(&mut self) {
         let n = self.dim;
-        let lu = MatRef::from_column_major_slice(&self.lu, n, n);
-        let perm = PermRef::new_checked(&self.perm_fwd, &self.perm_inv, n);
-        let rhs = MatMut::from_column_major_slice_mut(&mut self.dy, n, 1);
-        lu_solve::solve_in_place(lu, lu, perm, rhs, Par::Seq, MemStack::new(&mut self.mem));
+        let x = &mut self.solve_tmp;
+        for (xi, &p) in x.iter_mut().zip(&self.perm_fwd) {
+            *xi = self.dy[p];
+        }
+        for j in 0..n {
+            let xj = x[j];
+            if xj != 0.0 {
+                let col = &self.lu[j * n..(j + 1) * n];
+                for (xi, l) in x[j + 1..].iter_mut().zip(&col[j + 1..]) {
+                    *xi -= l * xj;
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let col = &self.lu[j * n..(j + 1) * n];
+            x[j] /= col[j];
+            let xj = x[j];
+            if xj != 0.0 {
+                for (xi, u) in x[..j].iter_mut().zip(&col[..j]) {
+                    *xi -= u * xj;
+                }
+            }
+        }
+        self.dy.copy_from_slice(x);
     }
 
     /// Predictor and corrector of one step of size `self.h` at `self.order`, ending at `t_new`.
@@ -690,6 +715,12 @@ impl Bdf {
             match self.newton(model, t_new, c) {
                 Ok(iterations) => return Corrector::Converged { iterations },
                 Err(true) => return Corrector::Failed { non_finite: true },
+                // A factorisation for a stale h/α_k slows the stiff components' convergence to
+                // |1 − r|/(1 + r) (r the ratio of the coefficients); on the stiff gear preset that
+                // is the usual cause of a failure, while the Jacobian itself barely changes over a
+                // period. So refactorise first (cheap), re-evaluate the Jacobian only if that
+                // does not help.
+                Err(false) if self.lu_c != c => self.factorize(c),
                 Err(false) if !self.jac_current => self.update_jacobian(model, t_new),
                 Err(false) => return Corrector::Failed { non_finite: false },
             }
@@ -974,6 +1005,19 @@ impl Stepper for Bdf {
         self.jac_valid = false;
         self.jac_current = false;
         self.stats = Stats::default();
+    }
+
+    /// Restart from `y` at the current time (the history refers to the old state, so the
+    /// method restarts at order 1), keeping the Jacobian and its factorisation: a state on the
+    /// same trajectory (a renormalised tangent vector) has nearly the same Jacobian, and a stale
+    /// one only costs Newton iterations, never accuracy. Saves the Jacobian (by differences for
+    /// a variational system) and the LU at every renormalisation of a Lyapunov run.
+    fn set_state(&mut self, y: &[f64]) {
+        let (jac_valid, lu_valid) = (self.jac_valid, self.lu_valid);
+        let t = self.t;
+        self.reset(t, y);
+        self.jac_valid = jac_valid;
+        self.lu_valid = lu_valid;
     }
 
     fn t(&self) -> f64 {

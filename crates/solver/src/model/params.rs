@@ -93,7 +93,12 @@ pub struct BevelParams {
 }
 
 /// The presets of `MODEL.md`.
-pub const PRESETS: &[&str] = &["paper", "paper-deadzone", "paper-printed-load"];
+pub const PRESETS: &[&str] = &[
+    "paper",
+    "paper-deadzone",
+    "paper-printed-load",
+    "paper-stiff",
+];
 
 /// Every parameter name accepted by [`BevelParams::set`], in display order.
 pub const NAMES: &[&str] = &[
@@ -198,6 +203,24 @@ impl BevelParams {
         }
     }
 
+    /// The `paper-stiff` preset: a numerical-stiffness demonstration, **not a published gear
+    /// pair**. The `paper` preset with the six support stiffnesses raised ×1000
+    /// (k = 1100, 1200, 1300) and the support damping raised to ζ = 500, 520, 540, i.e. modal
+    /// damping ratios ζ_i/√k_i ≈ 15 (the support equation `q'' = −2ζ q' − k q − …` has no
+    /// natural-frequency factor on the damping): overdamped, stiff housings, as with squeeze-film
+    /// dampers. Linearised in contact, each support gives one fast real eigenvalue near −2ζ_i
+    /// (−994 … −1081) and one slow one near −k_i/(2ζ_i) (≈ −1.1 … −1.2), beside the lightly
+    /// damped mesh pair −0.040 ± 0.998i: widely separated real negatives, where an explicit
+    /// method's step is limited by stability, not accuracy, and BDF is not.
+    pub fn paper_stiff() -> Self {
+        let mut p = BevelParams::paper();
+        for k in p.k.iter_mut() {
+            *k *= 1000.0;
+        }
+        p.zeta = [500.0, 520.0, 540.0, 500.0, 520.0, 540.0];
+        p
+    }
+
     /// A preset by name (see [`PRESETS`]).
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         let mut p = BevelParams::paper();
@@ -209,6 +232,7 @@ impl BevelParams {
                 p.b = 1.0;
                 p.f_pm = 0.15;
             }
+            "paper-stiff" => p = BevelParams::paper_stiff(),
             _ => {
                 return Err(ParamError::UnknownPreset {
                     name: name.to_string(),
