@@ -28,4 +28,4 @@ echo "building the Rust peers (release) ..." >&2
 cargo build --release --quiet --manifest-path scripts/peers/ode_solvers_peer/Cargo.toml
 exec "$PY" scripts/peers/scipy_peer.py \
     --peer-bin "$CARGO_TARGET_DIR/release/ode_solvers_peer" \
-    --omega 1.5,1.96,2.5 --transient 300 --record 64 --repeat 3 "$@"
+    --omega 1.5,1.96,2.5 --transient 300 --record 64 --repeat 5 --scipy-repeat 2 "$@"

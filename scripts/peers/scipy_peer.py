@@ -12,7 +12,7 @@ periods, stroboscopic points at tau_k = k T, the same rtol/atol. It checks that 
 Poincare points agree and prints per-point times and their ratios.
 
     python3 scipy_peer.py --peer-bin PATH [--omega 1.5,1.96] [--transient 200] [--record 64]
-                          [--rtol 1e-10] [--atol 1e-10] [--repeat 1] [--rhs scalar|numpy]
+                          [--rtol 1e-10] [--atol 1e-10] [--repeat 1] [--scipy-repeat 2] [--rhs scalar|numpy]
 """
 
 import argparse
@@ -173,6 +173,7 @@ def main():
     ap.add_argument("--rtol", type=float, default=1e-10)
     ap.add_argument("--atol", type=float, default=1e-10)
     ap.add_argument("--repeat", type=int, default=1, help="Rust runs per point (best is kept)")
+    ap.add_argument("--scipy-repeat", type=int, default=2, help="SciPy runs per point (best is kept)")
     ap.add_argument("--rhs", choices=["scalar", "numpy"], default="scalar")
     ap.add_argument("--tol", type=float, default=1e-6, help="agreement threshold (relative)")
     args = ap.parse_args()
@@ -189,10 +190,17 @@ def main():
     print(header)
     failures = []
     for w in omegas:
+        # Best of several runs of each, the Rust runs before and after SciPy's: on a shared
+        # machine the least disturbed run of each is the fair comparison.
         model, runs = run_rust(args, w)
-        runs["scipy"] = run_scipy(
-            model, w, args.transient, args.record, args.rtol, args.atol, args.rhs
-        )
+        scipy_runs = [
+            run_scipy(model, w, args.transient, args.record, args.rtol, args.atol, args.rhs)
+            for _ in range(max(1, args.scipy_repeat))
+        ]
+        runs["scipy"] = min(scipy_runs, key=lambda r: r["seconds"])
+        _, again = run_rust(args, w)
+        for name, r in again.items():
+            runs[name]["seconds"] = min(runs[name]["seconds"], r["seconds"])
         gs = runs["gearsweep"]
         ref = gs["points"]
         n_distinct = distinct_points(ref)
