@@ -22,9 +22,10 @@
 //!
 //! ```text
 //! ode_solvers_peer --omega 1.5,1.96 --transient 200 --record 64 --rtol 1e-10 --atol 1e-10
-//!                  [--repeat 3] [--only gearsweep|ode_solvers] [--no-points] [--raw]
+//!                  [--repeat 3] [--only gearsweep|ode_solvers] [--no-points] [--raw] [--baseline]
 //! ```
-//! `--only gearsweep` is also what the instruction counts of `docs/performance.md` run.
+//! `--only gearsweep` is also what the instruction counts of `docs/performance.md` run;
+//! `--baseline` makes gearsweep use its baseline x86-64 step loop instead of the AVX2 copy.
 
 use std::fmt::Write as _;
 use std::process::ExitCode;
@@ -74,6 +75,8 @@ struct Args {
     only: Option<String>,
     points: bool,
     raw: bool,
+    /// gearsweep's baseline x86-64 step loop instead of its AVX2 copy.
+    baseline: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -87,12 +90,14 @@ fn parse_args() -> Result<Args, String> {
         only: None,
         points: true,
         raw: false,
+        baseline: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
-        if flag == "--no-points" || flag == "--raw" {
+        if flag == "--no-points" || flag == "--raw" || flag == "--baseline" {
             a.points &= flag != "--no-points";
             a.raw |= flag == "--raw";
+            a.baseline |= flag == "--baseline";
             continue;
         }
         let val = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
@@ -132,6 +137,7 @@ fn run_gearsweep(model: &BevelGear, a: &Args) -> Result<Run, String> {
     };
     let start = Instant::now();
     let mut st = GsDop853::new(&settings, DIM, model.n_events());
+    st.set_wide_kernels(!a.baseline);
     st.reset(0.0, &[0.0; DIM]);
     let mut strobe = Strobe::for_model(model, 0.0).map_err(|e| e.to_string())?;
     let mut transient = Vec::with_capacity(a.transient * DIM);
