@@ -22,9 +22,13 @@
 //! stack of each call (fixed capacity, see [`MAX_DIM`]), so the wrapper needs no interior
 //! mutability, no locks and no allocation.
 //!
-//! After a renormalisation the integrator continues with [`Stepper::set_state`], which lets it
-//! keep its step-size proposal (the state is unchanged; the tangent vectors are only rescaled
-//! and rotated).
+//! After a renormalisation the integrator continues with [`Stepper::transform_tail`]: the
+//! variational equation is linear in the tangent block `V`, so `V R⁻¹` solves it when `V` does,
+//! and a multistep method (BDF) applies that map to its stored history and continues at its
+//! order and step size instead of restarting at order 1 every interval. One-step methods take
+//! the new state as by [`Stepper::set_state`] (DOP853's results are exactly those of a restart
+//! from `(y, Q)`). For the same reason the wrapper's Jacobian, read only by BDF's Newton
+//! iteration, is the block diagonal `diag(J, …, J)`, independent of `V` (see its docs).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::householder;
@@ -165,6 +169,33 @@ impl<M: Model + ?Sized> Model for Variational<'_, M> {
     #[inline(always)]
     fn rhs_on_sides(&self, t: f64, y: &[f64], sides: &[i8], dydt: &mut [f64]) {
         self.eval(t, y, sides, dydt)
+    }
+    /// The block diagonal `diag(J, …, J)` (`1 + k` blocks, `J` the model's Jacobian at the
+    /// state), deliberately without the block `∂(J·V)/∂x` of the exact Jacobian
+    /// `[[J, 0], [∂(J·V)/∂x, I⊗J]]`. Only implicit integrators read it, as the matrix of their
+    /// simplified Newton iteration, where it governs convergence, not the answer (the
+    /// corrector's residual is the exact right-hand side). Dropping the strictly lower block
+    /// `L` leaves the iteration matrix `c M̃⁻¹ L` (`M̃ = I − c diag(J, …)`), which maps state
+    /// errors into the tangent block only, so it is nilpotent: the state converges as in the
+    /// plain integration and the tangents one iteration behind it. In exchange the matrix does
+    /// not depend on the tangent vectors, so it stays valid across their renormalisation, and it
+    /// costs one model Jacobian instead of `n(1 + k)` finite-difference evaluations.
+    fn jacobian(&self, t: f64, y: &[f64], jac: &mut [f64]) -> bool {
+        let n = self.n;
+        let dim = self.dim();
+        with_stack_scratch(n * n, |block| {
+            if !self.model.jacobian(t, &y[..n], block) {
+                return false;
+            }
+            jac[..dim * dim].fill(0.0);
+            for b in 0..=self.k {
+                for (i, row) in block.chunks_exact(n).enumerate() {
+                    let at = (b * n + i) * dim + b * n;
+                    jac[at..at + n].copy_from_slice(row);
+                }
+            }
+            true
+        })
     }
     fn forcing_period(&self) -> Option<f64> {
         self.model.forcing_period()
@@ -417,7 +448,26 @@ impl Lyapunov {
             }
         }
         debug_assert_eq!(self.stepper.t(), t);
-        self.stepper.set_state(&self.state);
+        // The stepper takes `Q` as the new tangent block; a multistep method maps its history
+        // by the same `V ↦ V R⁻¹` (column j: `(w_j − Σ_{i<j} R_ij x_i) / R_jj`, in place).
+        let r = &self.factors;
+        self.stepper
+            .transform_tail(&self.state, n, &mut |w: &mut [f64]| {
+                for j in 0..k {
+                    let (done, rest) = w.split_at_mut(j * n);
+                    let col = &mut rest[..n];
+                    for i in 0..j {
+                        let rij = r[(i, j)];
+                        for (c, x) in col.iter_mut().zip(&done[i * n..(i + 1) * n]) {
+                            *c -= rij * x;
+                        }
+                    }
+                    let rjj = r[(j, j)];
+                    for c in col.iter_mut() {
+                        *c /= rjj;
+                    }
+                }
+            });
         Ok(())
     }
 

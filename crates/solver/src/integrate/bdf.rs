@@ -41,6 +41,18 @@
 //! again with a Jacobian from an earlier step is the Jacobian re-evaluated. `set_state` keeps
 //! the Jacobian (a Lyapunov run renormalises its tangent vectors every period).
 //!
+//! When the Jacobian is exactly a repeated diagonal block `diag(B, …, B)` (the Lyapunov
+//! wrapper's: the model's `J` once for the state and once per tangent vector), only `I − c B`
+//! is factorised and the solves go block by block: the same factors (pivoting never leaves a
+//! block), at `b³` instead of `(mb)³` per factorisation and `m b²` instead of `(mb)²` per solve.
+//!
+//! # Renormalising a linear tail without restarting
+//!
+//! [`Stepper::transform_tail`] applies a linear map to components `offset..` of every
+//! difference row: the rows are linear combinations of past states, so they become the
+//! differences of the transformed trajectory and the method continues at its order and step
+//! (the Lyapunov run's `V ← V R⁻¹`, exact because the variational equation is linear in `V`).
+//!
 //! # Landing, events and restarts
 //!
 //! * `advance_to(t_end)` lands exactly on `t_end`. To avoid a tiny final step (whose history
@@ -142,6 +154,33 @@ fn all_finite(v: &[f64]) -> bool {
 /// Smallest step resolvable at time `t`.
 fn min_step(t: f64) -> f64 {
     (10.0 * t.abs() * f64::EPSILON).max(f64::MIN_POSITIVE)
+}
+
+/// The size `b` of the smallest block `B` such that the `n × n` row-major `jac` is exactly
+/// `diag(B, …, B)` (`n` itself when there is none). Then `I − c J` is `diag(I − c B, …)` and
+/// its LU is the block's, repeated: partial pivoting never leaves a block, since the other
+/// entries of each column are zero. This is what the Lyapunov wrapper's Jacobian looks like
+/// (the model's `J` once per tangent vector); factorising `b × b` instead of `n × n` and
+/// solving block by block gives the same factors for a fraction of the work. The check is
+/// exact (no tolerance) and runs only when the Jacobian is evaluated.
+fn repeated_block_size(jac: &[f64], n: usize) -> usize {
+    (1..n)
+        .filter(|b| n % b == 0)
+        .find(|&b| {
+            (0..n).all(|i| {
+                let row = &jac[i * n..(i + 1) * n];
+                let block_row = i / b;
+                let pattern = &jac[(i % b) * n..(i % b) * n + b];
+                row.chunks_exact(b).enumerate().all(|(bj, chunk)| {
+                    if bj == block_row {
+                        chunk == pattern
+                    } else {
+                        chunk.iter().all(|&v| v == 0.0)
+                    }
+                })
+            })
+        })
+        .unwrap_or(n)
 }
 
 /// `(R(ρ) U)` of Shampine & Reichelt, for orders `0..=order`: maps the differences on a grid of
@@ -358,6 +397,8 @@ pub struct Bdf {
 
     /// Jacobian, row-major.
     jac: Vec<f64>,
+    /// Size of its repeated diagonal block ([`repeated_block_size`]); the LU is of one block.
+    block: usize,
     fd_y: Vec<f64>,
     fd_f0: Vec<f64>,
     /// LU factors of `I − c J`, column-major, and the row permutation.
@@ -450,6 +491,7 @@ impl Bdf {
             dy: vec![0.0; dim],
             scale: vec![0.0; dim],
             jac: vec![0.0; dim * dim],
+            block: dim,
             fd_y: vec![0.0; dim],
             fd_f0: vec![0.0; dim],
             lu: vec![0.0; dim * dim],
@@ -621,25 +663,27 @@ impl Bdf {
                 self.fd_y[j] = yj;
             }
         }
+        self.block = repeated_block_size(&self.jac, n);
         self.jac_valid = true;
         self.jac_current = true;
         self.lu_valid = false;
     }
 
-    /// LU of `I − c J` into the preallocated buffer.
+    /// LU of `I − c B` into the preallocated buffer, `B` the Jacobian's repeated diagonal
+    /// block (the whole Jacobian when it has no such structure, see [`repeated_block_size`]).
     fn factorize(&mut self, c: f64) {
-        let n = self.dim;
-        for j in 0..n {
-            for i in 0..n {
+        let (n, b) = (self.dim, self.block);
+        for j in 0..b {
+            for i in 0..b {
                 let delta = if i == j { 1.0 } else { 0.0 };
-                self.lu[j * n + i] = delta - c * self.jac[i * n + j];
+                self.lu[j * b + i] = delta - c * self.jac[i * n + j];
             }
         }
-        let a = MatMut::from_column_major_slice_mut(&mut self.lu, n, n);
+        let a = MatMut::from_column_major_slice_mut(&mut self.lu[..b * b], b, b);
         lu_factor::lu_in_place(
             a,
-            &mut self.perm_fwd,
-            &mut self.perm_inv,
+            &mut self.perm_fwd[..b],
+            &mut self.perm_inv[..b],
             Par::Seq,
             MemStack::new(&mut self.mem),
             Default::default(),
@@ -650,36 +694,39 @@ impl Bdf {
     }
 
     /// Solves `(I − c_lu J) x = dy` in place, by substitution on faer's packed factors
-    /// (`P A = L U`, `(P b)_i = b_{perm_fwd[i]}`, L unit lower, column-major). Written out
-    /// rather than through faer's general solve, whose per-call set-up cost several times the
-    /// arithmetic at these sizes (14 states for the gear model): the solve runs once per Newton
-    /// iteration, the factorisation only on refactorisation.
+    /// (`P A = L U`, `(P b)_i = b_{perm_fwd[i]}`, L unit lower, column-major), block by block
+    /// when the Jacobian is a repeated diagonal block. Written out rather than through faer's
+    /// general solve, whose per-call set-up cost several times the arithmetic at these sizes
+    /// (14 states for the gear model): the solve runs once per Newton iteration, the
+    /// factorisation only on refactorisation.
     fn solve_in_place(&mut self) {
-        let n = self.dim;
-        let x = &mut self.solve_tmp;
-        for (xi, &p) in x.iter_mut().zip(&self.perm_fwd) {
-            *xi = self.dy[p];
-        }
-        for j in 0..n {
-            let xj = x[j];
-            if xj != 0.0 {
-                let col = &self.lu[j * n..(j + 1) * n];
-                for (xi, l) in x[j + 1..].iter_mut().zip(&col[j + 1..]) {
-                    *xi -= l * xj;
+        let b = self.block;
+        let x = &mut self.solve_tmp[..b];
+        for rhs in self.dy.chunks_exact_mut(b) {
+            for (xi, &p) in x.iter_mut().zip(&self.perm_fwd[..b]) {
+                *xi = rhs[p];
+            }
+            for j in 0..b {
+                let xj = x[j];
+                if xj != 0.0 {
+                    let col = &self.lu[j * b..(j + 1) * b];
+                    for (xi, l) in x[j + 1..].iter_mut().zip(&col[j + 1..]) {
+                        *xi -= l * xj;
+                    }
                 }
             }
-        }
-        for j in (0..n).rev() {
-            let col = &self.lu[j * n..(j + 1) * n];
-            x[j] /= col[j];
-            let xj = x[j];
-            if xj != 0.0 {
-                for (xi, u) in x[..j].iter_mut().zip(&col[..j]) {
-                    *xi -= u * xj;
+            for j in (0..b).rev() {
+                let col = &self.lu[j * b..(j + 1) * b];
+                x[j] /= col[j];
+                let xj = x[j];
+                if xj != 0.0 {
+                    for (xi, u) in x[..j].iter_mut().zip(&col[..j]) {
+                        *xi -= u * xj;
+                    }
                 }
             }
+            rhs.copy_from_slice(x);
         }
-        self.dy.copy_from_slice(x);
     }
 
     /// Predictor and corrector of one step of size `self.h` at `self.order`, ending at `t_new`.
@@ -1020,6 +1067,35 @@ impl Stepper for Bdf {
         self.lu_valid = lu_valid;
     }
 
+    /// Applies `map` to components `offset..` of every difference row, keeping the order, the
+    /// step, the step proposal, the Jacobian, its factorisation and the event state: no restart.
+    ///
+    /// Why that is exact: each row `D[j] = ∇ʲ y_n` (including the two rows `D[k+1]`, `D[k+2]`
+    /// kept for the error estimates) is a fixed linear combination of past states, so a linear
+    /// map of the tail commutes with it, and the new rows are the differences of the transformed
+    /// trajectory. Row 0 takes `y` as given. The error weights are recomputed from the state in
+    /// every step, so nothing stale remains; the saved step start (`saved_diffs`) is only read
+    /// within the step that wrote it. The Jacobian is kept as by `set_state`: for a variational
+    /// system whose Jacobian is the block diagonal `diag(J(x), …)` it does not depend on the
+    /// tangent block at all.
+    fn transform_tail(&mut self, y: &[f64], offset: usize, map: &mut dyn FnMut(&mut [f64])) {
+        let n = self.dim;
+        assert!(
+            y.len() == n && offset <= n,
+            "state length differs from the stepper dimension, or offset beyond it"
+        );
+        if !self.started {
+            // No history yet: the plain replacement.
+            self.set_state(y);
+            return;
+        }
+        self.diffs[offset..n].copy_from_slice(&y[offset..]);
+        for row in self.diffs[n..].chunks_exact_mut(n) {
+            map(&mut row[offset..]);
+        }
+        self.stats = Stats::default();
+    }
+
     fn t(&self) -> f64 {
         self.t
     }
@@ -1270,6 +1346,51 @@ mod tests {
             poly.eval(t, &mut y);
             let exact = 1.0 + 2.0 * t - t * t + 0.5 * t * t * t;
             assert!((y[0] - exact).abs() < 1e-13, "t = {t}");
+        }
+    }
+
+    #[test]
+    fn repeated_blocks_are_found_exactly_and_solved_block_by_block() {
+        // B needs pivoting; J = diag(B, B, B) (n = 6, b = 2).
+        let blk = [0.0, 3.0, -2.0, 1.5];
+        let n = 6;
+        let mut jac = vec![0.0; n * n];
+        for k in 0..3 {
+            for i in 0..2 {
+                for j in 0..2 {
+                    jac[(2 * k + i) * n + 2 * k + j] = blk[i * 2 + j];
+                }
+            }
+        }
+        assert_eq!(repeated_block_size(&jac, n), 2);
+        // Not repeated, or coupled: the whole matrix.
+        let mut other = jac.clone();
+        other[5 * n + 5] += 1e-15;
+        assert_eq!(repeated_block_size(&other, n), n);
+        let mut coupled = jac.clone();
+        coupled[4 * n] = 1e-300;
+        assert_eq!(repeated_block_size(&coupled, n), n);
+        // c·I is a 1×1 block.
+        let mut scalar = vec![0.0; 9];
+        scalar[0] = -2.0;
+        scalar[4] = -2.0;
+        scalar[8] = -2.0;
+        assert_eq!(repeated_block_size(&scalar, 3), 1);
+
+        // The block solve solves the full system (I − c J) x = b.
+        let settings = Settings::default();
+        let mut bdf = Bdf::new(&settings, n, 0);
+        bdf.jac.copy_from_slice(&jac);
+        bdf.block = repeated_block_size(&jac, n);
+        let c = 0.7;
+        bdf.factorize(c);
+        let x = [1.0, -2.0, 0.5, 3.0, -0.25, 4.0];
+        for i in 0..n {
+            bdf.dy[i] = x[i] - c * (0..n).map(|j| jac[i * n + j] * x[j]).sum::<f64>();
+        }
+        bdf.solve_in_place();
+        for (got, want) in bdf.dy.iter().zip(&x) {
+            assert!((got - want).abs() < 1e-14, "{:?}", bdf.dy);
         }
     }
 

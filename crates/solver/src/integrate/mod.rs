@@ -124,6 +124,25 @@ pub trait Stepper: Send {
         let t = self.t();
         self.reset(t, y);
     }
+    /// Replace the state at the current time by `y`, which differs from the current state only
+    /// in the components `offset..`, and there is `map` applied to them: `map` is a *linear* map
+    /// of a slice of `len − offset` values, in place. When the equations of those components
+    /// are linear in them (and the rest of the system and the event functions do not depend on
+    /// them), as for the tangent block `V` of a variational system under the renormalisation
+    /// `V ← V R⁻¹`, the solution from the transformed state is the transformed solution; so an
+    /// integrator that keeps a history (stored past states, differences, derivatives) may apply
+    /// `map` to components `offset..` of each stored vector and continue at its current order
+    /// and step size, computing exactly what it would have computed from the transformed
+    /// initial state. `y` itself is passed so that the new state is taken as given (e.g. the
+    /// orthonormal `Q` of a QR) rather than recomputed through `map`.
+    ///
+    /// Counters are cleared as by [`Stepper::set_state`]. The default is
+    /// [`Stepper::set_state`]`(y)`: right for an integrator without history, and a restart for
+    /// one with it.
+    fn transform_tail(&mut self, y: &[f64], offset: usize, map: &mut dyn FnMut(&mut [f64])) {
+        let _ = (offset, map);
+        self.set_state(y);
+    }
     /// Current time.
     fn t(&self) -> f64;
     /// Current state.
@@ -172,6 +191,13 @@ impl Stepper for AnyStepper {
             AnyStepper::Dop853(s) => s.set_state(y),
             AnyStepper::Rk4(s) => s.set_state(y),
             AnyStepper::Bdf(s) => s.set_state(y),
+        }
+    }
+    fn transform_tail(&mut self, y: &[f64], offset: usize, map: &mut dyn FnMut(&mut [f64])) {
+        match self {
+            AnyStepper::Dop853(s) => s.transform_tail(y, offset, map),
+            AnyStepper::Rk4(s) => s.transform_tail(y, offset, map),
+            AnyStepper::Bdf(s) => s.transform_tail(y, offset, map),
         }
     }
     fn t(&self) -> f64 {
