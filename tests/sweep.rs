@@ -5,7 +5,6 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use gearsweep_sweep::arrow::compute::concat_batches;
 use gearsweep_sweep::arrow::record_batch::RecordBatch;
 use gearsweep_sweep::execute::shard_path;
 use gearsweep_sweep::output::{read_metadata, OpenedFile};
@@ -22,13 +21,9 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn read_all(path: &Path) -> RecordBatch {
-    let mut f = OpenedFile::open(path).expect("readable");
-    let schema = f.schema.clone();
-    let mut v = Vec::new();
-    while let Some(b) = f.next_batch().expect("batch") {
-        v.push(b);
-    }
-    concat_batches(&schema, &v).expect("concat")
+    OpenedFile::open(path)
+        .and_then(OpenedFile::read_all)
+        .expect("readable")
 }
 
 #[test]

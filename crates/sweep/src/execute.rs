@@ -850,13 +850,9 @@ mod tests {
     }
 
     fn read_all(path: &Path) -> RecordBatch {
-        let mut f = OpenedFile::open(path).expect("readable");
-        let schema = f.schema.clone();
-        let mut v = Vec::new();
-        while let Some(b) = f.next_batch().expect("batch") {
-            v.push(b);
-        }
-        arrow::compute::concat_batches(&schema, &v).expect("concat")
+        OpenedFile::open(path)
+            .and_then(OpenedFile::read_all)
+            .expect("readable")
     }
 
     fn col<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {

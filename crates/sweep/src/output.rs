@@ -599,6 +599,13 @@ fn kv_of<T>(
         .unwrap_or_default()
 }
 
+/// Column `name` of `batch` as the array type `T` (`None` if missing or of another type).
+pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Option<&'a T> {
+    batch
+        .column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<T>())
+}
+
 /// A Parquet file opened for streaming reads, with its metadata.
 pub struct OpenedFile {
     pub metadata: Vec<(String, String)>,
@@ -635,6 +642,18 @@ impl OpenedFile {
             .iter()
             .find(|(k, _)| k == key)
             .map(|(_, v)| v.as_str())
+    }
+
+    /// The rest of the file as one batch (small files: tests, scripts, modest sweeps).
+    pub fn read_all(mut self) -> Result<RecordBatch, SweepError> {
+        let mut batches = Vec::new();
+        while let Some(b) = self.next_batch()? {
+            batches.push(b);
+        }
+        arrow::compute::concat_batches(&self.schema, &batches).map_err(|e| SweepError::Arrow {
+            path: self.path.clone(),
+            source: e,
+        })
     }
 
     /// The next batch, or `None` at the end.

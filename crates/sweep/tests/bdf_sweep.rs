@@ -9,10 +9,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use gearsweep_sweep::arrow::array::{Array, Float64Array, StringArray, UInt32Array};
-use gearsweep_sweep::arrow::compute::concat_batches;
 use gearsweep_sweep::arrow::record_batch::RecordBatch;
 use gearsweep_sweep::execute::{run, RunOptions};
-use gearsweep_sweep::output::{OpenedFile, STATE_COLUMNS};
+use gearsweep_sweep::output::{column, OpenedFile, STATE_COLUMNS};
 use gearsweep_sweep::plan::SpecSource;
 
 const TOL: f64 = 1e-9;
@@ -49,19 +48,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn read_all(path: &Path) -> RecordBatch {
-    let mut f = OpenedFile::open(path).expect("readable");
-    let schema = f.schema.clone();
-    let mut v = Vec::new();
-    while let Some(b) = f.next_batch().expect("batch") {
-        v.push(b);
-    }
-    concat_batches(&schema, &v).expect("concat")
+    OpenedFile::open(path)
+        .and_then(OpenedFile::read_all)
+        .expect("readable")
 }
 
 fn col<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .unwrap_or_else(|| panic!("column {name} of the expected type"))
+    column(b, name).unwrap_or_else(|| panic!("column {name} of the expected type"))
 }
 
 /// One run's rows: (ω_h, label, recorded Poincaré points, 14 states each).

@@ -9,10 +9,9 @@ use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::Model;
 use gearsweep_solver::report::PointReport;
 use gearsweep_sweep::arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array};
-use gearsweep_sweep::arrow::compute::concat_batches;
 use gearsweep_sweep::arrow::record_batch::RecordBatch;
 use gearsweep_sweep::execute::{merge, run, run_plan, RunOptions};
-use gearsweep_sweep::output::{read_metadata, OpenedFile, STATE_COLUMNS};
+use gearsweep_sweep::output::{column, read_metadata, OpenedFile, STATE_COLUMNS};
 use gearsweep_sweep::plan::{Plan, SpecSource};
 use gearsweep_sweep::SweepError;
 
@@ -75,19 +74,13 @@ fn opts(out: &Path) -> RunOptions {
 }
 
 fn read_all(path: &Path) -> RecordBatch {
-    let mut f = OpenedFile::open(path).expect("readable");
-    let schema = f.schema.clone();
-    let mut v = Vec::new();
-    while let Some(b) = f.next_batch().expect("batch") {
-        v.push(b);
-    }
-    concat_batches(&schema, &v).expect("concat")
+    OpenedFile::open(path)
+        .and_then(OpenedFile::read_all)
+        .expect("readable")
 }
 
 fn col<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .unwrap_or_else(|| panic!("column {name} of the expected type"))
+    column(b, name).unwrap_or_else(|| panic!("column {name} of the expected type"))
 }
 
 /// What the engine should have produced for one chain, computed here with the solver alone.

@@ -300,13 +300,9 @@ atol = 1e-7
 ";
 
 fn read_all(path: &Path) -> RecordBatch {
-    let mut f = OpenedFile::open(path).expect("readable");
-    let schema = f.schema.clone();
-    let mut v = Vec::new();
-    while let Some(b) = f.next_batch().expect("batch") {
-        v.push(b);
-    }
-    gearsweep_sweep::arrow::compute::concat_batches(&schema, &v).expect("concat")
+    OpenedFile::open(path)
+        .and_then(OpenedFile::read_all)
+        .expect("readable")
 }
 
 fn f64s(b: &RecordBatch, name: &str) -> Vec<f64> {

@@ -10,10 +10,9 @@ use std::path::{Path, PathBuf};
 
 use gearsweep_solver::report::{ContactLabel, Regime};
 use gearsweep_sweep::arrow::array::{Array, Float64Array, StringArray, UInt32Array};
-use gearsweep_sweep::arrow::compute::concat_batches;
 use gearsweep_sweep::arrow::record_batch::RecordBatch;
 use gearsweep_sweep::execute::{merge, run, RunOptions};
-use gearsweep_sweep::output::OpenedFile;
+use gearsweep_sweep::output::{column, OpenedFile};
 use gearsweep_sweep::pictures::{self, load, render};
 use gearsweep_sweep::plan::SpecSource;
 use gearsweep_sweep::plot::html::{base64, escape};
@@ -114,19 +113,13 @@ fn run_text(text: &str, out: &Path) {
 }
 
 fn read_all(path: &Path) -> RecordBatch {
-    let mut f = OpenedFile::open(path).expect("readable");
-    let schema = f.schema.clone();
-    let mut v = Vec::new();
-    while let Some(b) = f.next_batch().expect("batch") {
-        v.push(b);
-    }
-    concat_batches(&schema, &v).expect("concat")
+    OpenedFile::open(path)
+        .and_then(OpenedFile::read_all)
+        .expect("readable")
 }
 
 fn col<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> &'a T {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .unwrap_or_else(|| panic!("column {name} of the expected type"))
+    column(b, name).unwrap_or_else(|| panic!("column {name} of the expected type"))
 }
 
 /// A regimes row as the test reads it.
