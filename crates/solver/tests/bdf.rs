@@ -7,6 +7,7 @@
 
 use gearsweep_solver::integrate::bdf::Bdf;
 use gearsweep_solver::integrate::{DenseOutput, Method, Settings, Stats, Stepper, StopReason};
+use gearsweep_solver::model::reference::DampedRotation;
 use gearsweep_solver::model::Model;
 
 fn settings(rtol: f64, atol: f64) -> Settings {
@@ -20,34 +21,6 @@ fn settings(rtol: f64, atol: f64) -> Settings {
 
 fn no_observer() -> impl FnMut(&dyn DenseOutput) {
     |_: &dyn DenseOutput| {}
-}
-
-/// Damped rotation `y' = A y`, `A = [[−a, w], [−w, −a]]`: `y(t) = e^{−a t} R(−w t) y0`.
-struct Rotation {
-    a: f64,
-    w: f64,
-}
-
-impl Rotation {
-    fn exact(&self, t: f64, y0: [f64; 2]) -> [f64; 2] {
-        let (s, c) = (self.w * t).sin_cos();
-        let e = (-self.a * t).exp();
-        [e * (c * y0[0] + s * y0[1]), e * (-s * y0[0] + c * y0[1])]
-    }
-}
-
-impl Model for Rotation {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn rhs(&self, _t: f64, y: &[f64], dydt: &mut [f64]) {
-        dydt[0] = -self.a * y[0] + self.w * y[1];
-        dydt[1] = -self.w * y[0] - self.a * y[1];
-    }
-    fn jacobian(&self, _t: f64, _y: &[f64], jac: &mut [f64]) -> bool {
-        jac.copy_from_slice(&[-self.a, self.w, -self.w, -self.a]);
-        true
-    }
 }
 
 /// Numbers in scientific notation with `digits` digits, for the reports.
@@ -71,7 +44,7 @@ fn loglog_slope(h: &[f64], err: &[f64]) -> f64 {
 fn each_fixed_order_converges_at_its_nominal_rate() {
     // Fixed order k and fixed step h from the exact history y(−j h): the global error of BDF-k
     // is O(h^k). Reference: the exact matrix exponential.
-    let model = Rotation { a: 0.3, w: 2.0 };
+    let model = DampedRotation::new(0.3, 2.0);
     let y0 = [1.0, 0.5];
     let t_end = 2.0;
     for k in 1..=5usize {
@@ -120,7 +93,7 @@ fn adaptive_error_follows_the_tolerance() {
     // Tolerance proportionality on a problem with an exact solution. The propagator e^{At} is a
     // contraction here (A normal, Re λ < 0), so the global error is at most the sum of the local
     // errors, each at most √2·tol·(1 + |y|) ≤ 3 tol in the RMS-controlled norm.
-    let model = Rotation { a: 0.1, w: 1.0 };
+    let model = DampedRotation::new(0.1, 1.0);
     let y0 = [1.0, 0.0];
     let t_end = 20.0;
     let exact = model.exact(t_end, y0);
@@ -610,7 +583,7 @@ fn event_location_can_be_switched_off() {
 
 #[test]
 fn advance_to_lands_exactly_and_keeps_the_step_sequence() {
-    let model = Rotation { a: 0.1, w: 1.0 };
+    let model = DampedRotation::new(0.1, 1.0);
     let y0 = [1.0, 0.0];
     let tol = 1e-8;
     // One call.
@@ -747,7 +720,7 @@ fn robertson_step_count_is_in_line_with_cvode() {
 #[test]
 fn method_bdf_wires_through_any_stepper_and_caps_the_order() {
     use gearsweep_solver::integrate::AnyStepper;
-    let model = Rotation { a: 0.1, w: 1.0 };
+    let model = DampedRotation::new(0.1, 1.0);
     let mut s = settings(1e-9, 1e-9);
     s.method = Method::Bdf { max_order: 2 };
     let mut any = AnyStepper::new(&s, 2, 0);
@@ -942,7 +915,7 @@ fn dop853_is_stability_limited_on_paper_stiff_and_bdf_is_not() {
 /// continues correctly from the new state (exact matrix exponential).
 #[test]
 fn set_state_keeps_the_jacobian_and_restarts_from_the_new_state() {
-    let model = Rotation { a: 0.2, w: 1.5 };
+    let model = DampedRotation::new(0.2, 1.5);
     let mut bdf = Bdf::new(&settings(1e-9, 1e-9), 2, 0);
     bdf.reset(0.0, &[1.0, 0.0]);
     assert_eq!(

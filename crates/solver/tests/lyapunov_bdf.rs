@@ -12,7 +12,7 @@ use gearsweep_solver::integrate::{DenseOutput, Method, Settings, Stepper, StopRe
 use gearsweep_solver::lyapunov::{lyapunov_spectrum, Lyapunov, LyapunovSettings};
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::BevelParams;
-use gearsweep_solver::model::reference::{LinearOscillator, Lorenz};
+use gearsweep_solver::model::reference::{DampedRotation, LinearOscillator, Lorenz};
 use gearsweep_solver::model::Model;
 
 fn bdf_settings(rtol: f64, atol: f64) -> Settings {
@@ -157,49 +157,16 @@ fn transform_tail_continues_bit_for_bit_as_the_run_from_the_transformed_state() 
     assert!(rel < 1e-5, "restart and transform disagree by {rel:e}");
 }
 
-/// Damped rotation `x' = A x`, `A = [[−a, w], [−w, −a]]`, with two tangent vectors `V' = A V`
-/// (dimension 6). `e^{At} = e^{−at} R(−wt)`.
-struct RotationTangents {
-    a: f64,
-    w: f64,
-}
-
-impl RotationTangents {
-    fn flow(&self, t: f64, v: [f64; 2]) -> [f64; 2] {
-        let (s, c) = (self.w * t).sin_cos();
-        let e = (-self.a * t).exp();
-        [e * (c * v[0] + s * v[1]), e * (-s * v[0] + c * v[1])]
-    }
-}
-
-impl Model for RotationTangents {
-    fn dim(&self) -> usize {
-        6
-    }
-    fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
-        for b in 0..3 {
-            d[2 * b] = -self.a * y[2 * b] + self.w * y[2 * b + 1];
-            d[2 * b + 1] = -self.w * y[2 * b] - self.a * y[2 * b + 1];
-        }
-    }
-    fn jacobian(&self, _t: f64, _y: &[f64], jac: &mut [f64]) -> bool {
-        jac.fill(0.0);
-        for b in 0..3 {
-            jac[(2 * b) * 6 + 2 * b] = -self.a;
-            jac[(2 * b) * 6 + 2 * b + 1] = self.w;
-            jac[(2 * b + 1) * 6 + 2 * b] = -self.w;
-            jac[(2 * b + 1) * 6 + 2 * b + 1] = -self.a;
-        }
-        true
-    }
-}
-
 /// A general (mixing) `V ← V R⁻¹` mid-run, with the usual mixed tolerances, against the
 /// matrix exponential: the continued tangents are `e^{A t₂} V₀ R⁻¹` to the tolerance, with no
 /// restart (order kept, the steps after the transform as many as without it, within a few).
 #[test]
 fn a_mixing_renormalisation_mid_run_follows_the_matrix_exponential() {
-    let model = RotationTangents { a: 0.2, w: 1.5 };
+    let model = DampedRotation {
+        a: 0.2,
+        w: 1.5,
+        copies: 3,
+    };
     let settings = bdf_settings(1e-9, 1e-9);
     let y0 = [1.0, 0.0, 1.0, 0.0, 0.3, 0.8];
     // V R⁻¹ with R = [[2, 0.7], [0, 0.5]]: x₁ = v₁/2, x₂ = (v₂ − 0.7 x₁)/0.5.
@@ -255,15 +222,15 @@ fn a_mixing_renormalisation_mid_run_follows_the_matrix_exponential() {
         .fold(0.0, f64::max);
 
     // Exact: columns of e^{A t₂} V₀ R⁻¹.
-    let v1 = model.flow(t2, [y0[2] / r11, y0[3] / r11]);
-    let v2 = model.flow(
+    let v1 = model.exact(t2, [y0[2] / r11, y0[3] / r11]);
+    let v2 = model.exact(
         t2,
         [
             (y0[4] - r12 * y0[2] / r11) / r22,
             (y0[5] - r12 * y0[3] / r11) / r22,
         ],
     );
-    let x = model.flow(t2, [y0[0], y0[1]]);
+    let x = model.exact(t2, [y0[0], y0[1]]);
     let exact = [x[0], x[1], v1[0], v1[1], v2[0], v2[1]];
     let err = bdf
         .y()

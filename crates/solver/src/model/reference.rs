@@ -166,6 +166,54 @@ impl Model for LinearOscillator {
     }
 }
 
+/// Damped rotation `y' = A y`, `A = [[−a, w], [−w, −a]]`, in `copies` independent copies (state
+/// `2·copies`: e.g. a state and its tangent vectors, which obey the same linear law). Exact
+/// flow: `e^{At} = e^{−at} R(−wt)` on each pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DampedRotation {
+    pub a: f64,
+    pub w: f64,
+    pub copies: usize,
+}
+
+impl DampedRotation {
+    /// One copy (dimension 2).
+    pub fn new(a: f64, w: f64) -> Self {
+        DampedRotation { a, w, copies: 1 }
+    }
+
+    /// The exact solution at `t` of one pair started at `y0`.
+    pub fn exact(&self, t: f64, y0: [f64; 2]) -> [f64; 2] {
+        let (s, c) = (self.w * t).sin_cos();
+        let e = (-self.a * t).exp();
+        [e * (c * y0[0] + s * y0[1]), e * (-s * y0[0] + c * y0[1])]
+    }
+}
+
+impl Model for DampedRotation {
+    fn dim(&self) -> usize {
+        2 * self.copies
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dydt: &mut [f64]) {
+        for (p, d) in y.chunks_exact(2).zip(dydt.chunks_exact_mut(2)) {
+            d[0] = -self.a * p[0] + self.w * p[1];
+            d[1] = -self.w * p[0] - self.a * p[1];
+        }
+    }
+    fn jacobian(&self, _t: f64, _y: &[f64], jac: &mut [f64]) -> bool {
+        let n = self.dim();
+        jac.fill(0.0);
+        for b in 0..self.copies {
+            let (i, j) = (2 * b, 2 * b + 1);
+            jac[i * n + i] = -self.a;
+            jac[i * n + j] = self.w;
+            jac[j * n + i] = -self.w;
+            jac[j * n + j] = -self.a;
+        }
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +254,29 @@ mod tests {
             omega: 1.3,
         };
         check_jacobian(&lo, 0.2, &[0.3, 0.9]);
+        let rot = DampedRotation {
+            a: 0.2,
+            w: 1.5,
+            copies: 3,
+        };
+        check_jacobian(&rot, 0.0, &[0.3, -0.9, 1.1, 0.2, -0.5, 0.7]);
+    }
+
+    /// The closed form of `DampedRotation` solves its equation: `d/dt exact = A · exact`,
+    /// by central differences.
+    #[test]
+    fn damped_rotation_closed_form() {
+        let m = DampedRotation::new(0.3, 2.0);
+        let (t, h, y0) = (1.7, 1e-5, [0.4, -1.2]);
+        let (p, q) = (m.exact(t + h, y0), m.exact(t - h, y0));
+        let y = m.exact(t, y0);
+        let mut f = [0.0; 2];
+        m.rhs(t, &y, &mut f);
+        for i in 0..2 {
+            let d = (p[i] - q[i]) / (2.0 * h);
+            assert!((d - f[i]).abs() < 1e-9, "component {i}: {d} vs {}", f[i]);
+        }
+        assert_eq!(m.exact(0.0, y0), y0);
     }
 
     #[test]
