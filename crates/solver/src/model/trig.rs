@@ -1,4 +1,4 @@
-//! `sin` and `cos` of the forcing phase, together, in about a third of libm's instructions.
+//! `sin` and `cos` of the forcing phase, together, in two thirds of libm's instructions.
 //!
 //! The bevel model evaluates one `sin_cos(ω_h τ)` per right-hand side (the higher harmonics follow
 //! by recurrence), and DOP853 evaluates 12 right-hand sides per step at 12 different stage times,
