@@ -5,6 +5,7 @@ pub mod integrate;
 pub mod lyapunov;
 pub mod model;
 pub mod period;
+pub mod random;
 pub mod report;
 pub mod section;
 pub mod spectrum;

@@ -93,24 +93,12 @@ pub fn detect_period(points: &[f64], dim: usize, p_max: usize, tol: f64) -> Opti
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Tiny seeded generator (SplitMix64) for reproducible noise.
-    struct SplitMix(u64);
-    impl SplitMix {
-        fn next_f64(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::random::SplitMix64;
 
     /// A sequence of period `p`: `count` points of `dim` components, cycle points drawn at
     /// random (distinct), plus noise of half-width `noise`.
     fn periodic_sequence(p: usize, count: usize, dim: usize, noise: f64, seed: u64) -> Vec<f64> {
-        let mut rng = SplitMix(seed);
+        let mut rng = SplitMix64::new(seed);
         let cycle: Vec<f64> = (0..p * dim).map(|_| rng.next_f64() * 2.0 - 1.0).collect();
         let mut out = Vec::with_capacity(count * dim);
         for k in 0..count {
@@ -189,7 +177,7 @@ mod tests {
 
     #[test]
     fn agrees_with_brute_force_on_random_mixtures() {
-        let mut rng = SplitMix(2024);
+        let mut rng = SplitMix64::new(2024);
         for trial in 0..200 {
             let p = 1 + (rng.next_f64() * 20.0) as usize;
             let noise = if trial % 3 == 0 { 1e-3 } else { 1e-8 };

@@ -176,19 +176,8 @@ impl Spectrum {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::random::SplitMix64;
     use std::f64::consts::TAU;
-
-    struct SplitMix(u64);
-    impl SplitMix {
-        fn next_f64(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
 
     /// Direct O(N²) DFT of the demeaned, Hann-windowed series, scaled like `amplitudes`.
     fn naive_amplitudes(x: &[f64]) -> Vec<f64> {
@@ -219,7 +208,7 @@ mod tests {
     #[test]
     fn matches_naive_dft_on_random_input() {
         for &n in &[64usize, 100, 243, 512] {
-            let mut rng = SplitMix(n as u64);
+            let mut rng = SplitMix64::new(n as u64);
             let x: Vec<f64> = (0..n).map(|_| rng.next_f64() * 2.0 - 1.0 + 0.3).collect();
             let mut s = Spectrum::new(n).unwrap();
             let fast = s.amplitudes(&x).unwrap().to_vec();

@@ -10,6 +10,7 @@ use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::BevelParams;
 use gearsweep_solver::model::reference::{Duffing, LinearOscillator, Lorenz};
 use gearsweep_solver::model::Model;
+use gearsweep_solver::random::SplitMix64;
 use gearsweep_solver::report::{PointReport, Regime};
 
 fn analyzer_for<M: Model>(model: &M, settings: &AnalysisSettings) -> Analyzer {
@@ -412,15 +413,6 @@ fn bevel_gear_exponent_sum_is_the_divergence() {
 // ---------------------------------------------------------------------------------------------
 // The fused tangent evaluation and the work counters.
 
-/// A tiny seeded generator (SplitMix64) in [−1, 1), so the random probes are reproducible.
-fn splitmix(seed: &mut u64) -> f64 {
-    *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *seed;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-}
-
 /// The model variants whose Jacobian structure differs: polynomial and dead-zone backlash, the
 /// printed coupling with load, and the projected coupling with support modulation, several
 /// harmonics and a variable load.
@@ -455,16 +447,16 @@ fn bevel_variants() -> Vec<(String, BevelParams)> {
 fn bevel_fused_tangents_match_the_dense_jacobian() {
     const N: usize = 14;
     const K: usize = 3;
-    let mut seed = 2024;
+    let mut rng = SplitMix64::new(2024);
     for (name, p) in bevel_variants() {
         let m = BevelGear::new(&p).unwrap();
         let mut jac = [0.0; N * N];
         for trial in 0..50 {
             let mut y = [0.0; N];
-            y.iter_mut().for_each(|v| *v = 2.0 * splitmix(&mut seed));
-            let t = 50.0 * splitmix(&mut seed);
+            y.iter_mut().for_each(|v| *v = 2.0 * rng.symmetric());
+            let t = 50.0 * rng.symmetric();
             let mut v = [0.0; K * N];
-            v.iter_mut().for_each(|x| *x = splitmix(&mut seed));
+            v.iter_mut().for_each(|x| *x = rng.symmetric());
             let (mut f, mut dv) = ([0.0; N], [0.0; K * N]);
             assert!(m.rhs_and_tangents(t, &y, &[], &v, K, &mut f, &mut dv));
             let mut f_ref = [0.0; N];
@@ -502,11 +494,11 @@ fn bevel_fused_tangents_match_the_dense_jacobian() {
         ([1, 1], b + 0.3),
     ] {
         let mut y = [0.0; N];
-        y.iter_mut().for_each(|v| *v = splitmix(&mut seed));
+        y.iter_mut().for_each(|v| *v = rng.symmetric());
         y[6] = x;
         let t = 3.7;
         let mut v = [0.0; N];
-        v.iter_mut().for_each(|x| *x = splitmix(&mut seed));
+        v.iter_mut().for_each(|x| *x = rng.symmetric());
         let (mut f, mut dv) = ([0.0; N], [0.0; N]);
         assert!(m.rhs_and_tangents(t, &y, &sides, &v, 1, &mut f, &mut dv));
         let mut f_ref = [0.0; N];

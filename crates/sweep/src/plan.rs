@@ -33,6 +33,7 @@ use gearsweep_solver::integrate::{Method, Settings};
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::{BevelParams, ParamError, PRESETS};
 use gearsweep_solver::model::physical::{Derived, PhysicalGears, SpeedScale, PHYSICAL_NAMES};
+use gearsweep_solver::random::SplitMix64;
 use toml::Spanned;
 
 use crate::error::SpecError;
@@ -1345,27 +1346,6 @@ pub fn physical_point_text(
         None => derived.values.insert(0, ("omega_h", w)),
     }
     Ok((params, derived))
-}
-
-/// SplitMix64 (Steele, Lea & Flood 2014): small, seedable, and fixed here forever so that
-/// multistart states never change between versions.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn new(seed: u64) -> Self {
-        SplitMix64(seed)
-    }
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1) with 53 random bits.
-    fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
 }
 
 /// FNV-1a, 64 bit: a stable hash (std's hasher may change between Rust versions).

@@ -451,15 +451,7 @@ impl Model for BevelGear {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A tiny seeded generator (SplitMix64) so the random states are reproducible.
-    fn rng(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = *seed;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
+    use crate::random::SplitMix64;
 
     fn variants() -> Vec<BevelParams> {
         let mut out = Vec::new();
@@ -484,19 +476,19 @@ mod tests {
     /// states (away from the dead-zone kinks, where the derivative is one-sided).
     #[test]
     fn jacobian_matches_central_differences() {
-        let mut seed = 42;
+        let mut rng = SplitMix64::new(42);
         for p in variants() {
             let g = BevelGear::new(&p).unwrap();
             let mut jac = vec![0.0; DIM * DIM];
             for _ in 0..20 {
                 let mut y = [0.0; DIM];
                 for v in y.iter_mut() {
-                    *v = 2.0 * rng(&mut seed);
+                    *v = 2.0 * rng.symmetric();
                 }
                 if (y[XN].abs() - p.b).abs() < 1e-3 {
                     continue;
                 }
-                let t = 10.0 * rng(&mut seed);
+                let t = 10.0 * rng.symmetric();
                 assert!(g.jacobian(t, &y, &mut jac));
                 for j in 0..DIM {
                     let h = 1e-6 * (1.0 + y[j].abs());
@@ -522,16 +514,16 @@ mod tests {
     /// The trace of the Jacobian equals the closed-form divergence at any state.
     #[test]
     fn divergence_is_the_constant_trace() {
-        let mut seed = 7;
+        let mut rng = SplitMix64::new(7);
         for p in variants() {
             let g = BevelGear::new(&p).unwrap();
             let mut jac = vec![0.0; DIM * DIM];
             for _ in 0..10 {
                 let mut y = [0.0; DIM];
                 for v in y.iter_mut() {
-                    *v = 3.0 * rng(&mut seed);
+                    *v = 3.0 * rng.symmetric();
                 }
-                g.jacobian(rng(&mut seed), &y, &mut jac);
+                g.jacobian(rng.symmetric(), &y, &mut jac);
                 let tr: f64 = (0..DIM).map(|i| jac[i * DIM + i]).sum();
                 assert!(
                     (tr - g.divergence()).abs() < 1e-14,

@@ -89,18 +89,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// SplitMix64: seeded, so a failure names a reproducible argument.
-    struct SplitMix(u64);
-    impl SplitMix {
-        fn unit(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::random::SplitMix64;
 
     /// Units in the last place between `a` and the reference `b`.
     fn ulps(a: f64, b: f64) -> f64 {
@@ -118,11 +107,11 @@ mod tests {
     /// argument's own error (< 10⁻²⁰ absolute) is what the value inherits.
     #[test]
     fn matches_the_standard_library_on_random_arguments() {
-        let mut rng = SplitMix(0x5EED);
+        let mut rng = SplitMix64::new(0x5EED);
         for &range in &[1.0, std::f64::consts::FRAC_PI_4, 10.0, 1e3, 1e5, 1.6e6] {
             let (mut worst_ulp, mut worst_abs) = (0.0f64, 0.0f64);
             for _ in 0..200_000 {
-                let x = (2.0 * rng.unit() - 1.0) * range;
+                let x = rng.symmetric() * range;
                 let (s, c) = sin_cos(x);
                 let (s0, c0) = x.sin_cos();
                 for (v, r) in [(s, s0), (c, c0)] {
@@ -142,9 +131,9 @@ mod tests {
 
     #[test]
     fn identities_and_quadrant_boundaries() {
-        let mut rng = SplitMix(7);
+        let mut rng = SplitMix64::new(7);
         for _ in 0..100_000 {
-            let x = (2.0 * rng.unit() - 1.0) * 1e4;
+            let x = rng.symmetric() * 1e4;
             let (s, c) = sin_cos(x);
             assert!((s * s + c * c - 1.0).abs() <= 3.0 * f64::EPSILON, "x = {x}");
             // sin is odd and cos even, bit for bit: the reduction and the kernels are symmetric.
