@@ -176,14 +176,14 @@ impl std::fmt::Debug for Analyzer {
 }
 
 /// What ended an integration stretch early.
-enum Failure {
+pub(crate) enum Failure {
     Unbounded(String),
     Unconverged(String),
 }
 
 /// Checks a stretch: the stop reason and the bound on the new points and the current state
 /// (an integrator that gives up on a blowing-up state reports unbounded, not unconverged).
-fn check_stretch(
+pub(crate) fn check_stretch(
     reason: StopReason,
     points: &[f64],
     state: &[f64],
@@ -549,22 +549,137 @@ impl Analyzer {
             self.stepper.t(),
         )?;
         let xn = series.column(0);
-        check_stretch(StopReason::Reached, xn, &[], bound, self.stepper.t())?;
+        let t = self.stepper.t();
+        let post = Evidence {
+            settings: &s,
+            dim,
+            rel: self.rel,
+            abs: self.abs,
+        };
+        post.finish_record(
+            model,
+            &self.record,
+            xn,
+            self.stepper.y(),
+            t,
+            &mut self.spectrum,
+            &mut self.peaks,
+            report,
+        )
+    }
+
+    /// Whether the transient blocks `previous` and `current` agree (see the module doc); with
+    /// `periodic_only` only by repeating.
+    fn blocks_agree(&mut self, periodic_only: bool) -> bool {
+        let post = Evidence {
+            settings: &self.settings,
+            dim: self.dim,
+            rel: self.rel,
+            abs: self.abs,
+        };
+        post.blocks_agree(&self.previous, &self.current, &mut self.joint, periodic_only)
+    }
+
+    /// The label from the evidence (rule in the module doc).
+    fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
+        let post = Evidence {
+            settings: &self.settings,
+            dim: self.dim,
+            rel: self.rel,
+            abs: self.abs,
+        };
+        post.label(report, lyapunov_note)
+    }
+}
+
+/// The judgements of the analysis that do not integrate: whether two transient blocks agree,
+/// what a record shows, and the label. One copy, used by [`Analyzer`] and by the batched
+/// analysis ([`crate::batch`]), so both decide alike.
+pub(crate) struct Evidence<'a> {
+    pub(crate) settings: &'a AnalysisSettings,
+    pub(crate) dim: usize,
+    pub(crate) rel: f64,
+    pub(crate) abs: f64,
+}
+
+impl Evidence<'_> {
+    /// Half-width of the zero band of λ.
+    pub(crate) fn band(&self, error: f64) -> f64 {
+        (self.settings.lyapunov_band * error).max(self.settings.lyapunov_floor)
+    }
+
+    /// Whether the transient blocks `previous` and `current` agree (see the module doc); with
+    /// `periodic_only` only by repeating. `joint` is scratch.
+    pub(crate) fn blocks_agree(
+        &self,
+        previous: &[f64],
+        current: &[f64],
+        joint: &mut Vec<f64>,
+        periodic_only: bool,
+    ) -> bool {
+        let dim = self.dim;
+        let p_max = self.settings.p_max as usize;
+        joint.clear();
+        joint.extend_from_slice(previous);
+        joint.extend_from_slice(current);
+        let tol = tolerance(joint, dim, self.rel, self.abs);
+        let p_prev = detect_period(previous, dim, p_max, tol);
+        let p_cur = detect_period(current, dim, p_max, tol);
+        match (p_prev, p_cur) {
+            (Some(a), Some(b)) if a == b => {
+                let block = current.len() / dim;
+                let lag = a * (block / a);
+                repeat_error(joint, dim, lag) <= tol
+            }
+            (None, None) if !periodic_only => {
+                let stats = |pts: &[f64], c| block_stats(pts, dim, c);
+                let scale = (0..dim)
+                    .map(|c| stats(previous, c).1.max(stats(current, c).1))
+                    .fold(0.0, f64::max);
+                let limit = self.settings.stat_tolerance * scale;
+                (0..dim).all(|c| {
+                    let (m0, s0) = stats(previous, c);
+                    let (m1, s1) = stats(current, c);
+                    (m0 - m1).abs() <= limit && (s0 - s1).abs() <= limit
+                })
+            }
+            _ => false,
+        }
+    }
+
+    /// (c) period, (e) spectrum, (f) contact and ranges of a finished record: the Poincaré
+    /// points `record`, the dense mesh displacement `xn`, the state `state` at time `t` at its
+    /// end.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn finish_record<M: Model + ?Sized>(
+        &self,
+        model: &M,
+        record: &[f64],
+        xn: &[f64],
+        state: &[f64],
+        t: f64,
+        spectrum: &mut Spectrum,
+        peaks: &mut Vec<SpectralPeak>,
+        report: &mut PointReport,
+    ) -> Result<(), Failure> {
+        let s = self.settings;
+        let dim = self.dim;
+        check_stretch(StopReason::Reached, xn, &[], s.bound, t)?;
         report.poincare.clear();
-        report.poincare.extend_from_slice(&self.record);
-        report.final_state = self.stepper.y().to_vec();
+        report.poincare.extend_from_slice(record);
+        report.final_state = state.to_vec();
 
-        let tol = tolerance(&self.record, dim, self.rel, self.abs);
-        report.period = detect_period(&self.record, dim, s.p_max as usize, tol).map(|p| p as u32);
+        let tol = tolerance(record, dim, self.rel, self.abs);
+        report.period = detect_period(record, dim, s.p_max as usize, tol).map(|p| p as u32);
 
-        match self.spectrum.peaks(
+        match spectrum.peaks(
             xn,
             s.samples_per_period as f64,
             s.spectrum_peaks,
             s.spectrum_floor,
-            &mut self.peaks,
+            peaks,
         ) {
-            Ok(()) => report.spectral_peaks = self.peaks.clone(),
+            Ok(()) => report.spectral_peaks = peaks.clone(),
             Err(e) => return Err(Failure::Unconverged(format!("spectrum: {e}"))),
         }
         report.contact = model
@@ -576,41 +691,8 @@ impl Analyzer {
         Ok(())
     }
 
-    /// Whether the transient blocks `previous` and `current` agree (see the module doc); with
-    /// `periodic_only` only by repeating.
-    fn blocks_agree(&mut self, periodic_only: bool) -> bool {
-        let dim = self.dim;
-        let p_max = self.settings.p_max as usize;
-        self.joint.clear();
-        self.joint.extend_from_slice(&self.previous);
-        self.joint.extend_from_slice(&self.current);
-        let tol = tolerance(&self.joint, dim, self.rel, self.abs);
-        let p_prev = detect_period(&self.previous, dim, p_max, tol);
-        let p_cur = detect_period(&self.current, dim, p_max, tol);
-        match (p_prev, p_cur) {
-            (Some(a), Some(b)) if a == b => {
-                let block = self.current.len() / dim;
-                let lag = a * (block / a);
-                repeat_error(&self.joint, dim, lag) <= tol
-            }
-            (None, None) if !periodic_only => {
-                let stats = |pts: &[f64], c| block_stats(pts, dim, c);
-                let scale = (0..dim)
-                    .map(|c| stats(&self.previous, c).1.max(stats(&self.current, c).1))
-                    .fold(0.0, f64::max);
-                let limit = self.settings.stat_tolerance * scale;
-                (0..dim).all(|c| {
-                    let (m0, s0) = stats(&self.previous, c);
-                    let (m1, s1) = stats(&self.current, c);
-                    (m0 - m1).abs() <= limit && (s0 - s1).abs() <= limit
-                })
-            }
-            _ => false,
-        }
-    }
-
     /// The label from the evidence (rule in the module doc).
-    fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
+    pub(crate) fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
         let s = &self.settings;
         if !report.settled {
             report.regime = Regime::Unconverged;

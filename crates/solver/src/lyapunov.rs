@@ -220,6 +220,21 @@ pub struct Lyapunov {
     stepper: AnyStepper,
     state: Vec<f64>,
     jac_probe: Vec<f64>,
+    benettin: Benettin,
+    interval: f64,
+    stats: Stats,
+}
+
+/// The arithmetic of Benettin's method apart from the integration: the QR renormalisation of the
+/// tangent block and the block means of `ln|R_ii|`. [`Lyapunov::run`] drives it with one
+/// integrator, the batched analysis ([`crate::batch`]) with one lane of a batched one, so both
+/// give the same numbers.
+pub(crate) struct Benettin {
+    n: usize,
+    k: usize,
+    settle: usize,
+    per_block: usize,
+    blocks: usize,
     factors: Mat<f64>,
     householder_factor: Mat<f64>,
     q: Mat<f64>,
@@ -228,8 +243,171 @@ pub struct Lyapunov {
     block_means: Vec<f64>,
     exponents: Vec<f64>,
     errors: Vec<f64>,
-    interval: f64,
-    stats: Stats,
+}
+
+impl Benettin {
+    /// Scratch for `k` tangent vectors of an `n`-dimensional state (checked by the caller).
+    pub(crate) fn new(settings: &LyapunovSettings, n: usize, k: usize) -> Self {
+        let block = qr::recommended_block_size::<f64>(n, k);
+        let params = Default::default();
+        let req = qr::qr_in_place_scratch::<f64>(n, k, block, Par::Seq, params).or(
+            householder::apply_block_householder_sequence_on_the_left_in_place_scratch::<f64>(
+                n, block, k,
+            ),
+        );
+        Benettin {
+            n,
+            k,
+            settle: settings.settle_intervals,
+            per_block: settings.intervals_per_block,
+            blocks: settings.blocks,
+            factors: Mat::zeros(n, k),
+            householder_factor: Mat::zeros(block, k),
+            q: Mat::zeros(n, k),
+            mem: MemBuffer::new(req),
+            block_sum: vec![0.0; k],
+            block_means: vec![0.0; settings.blocks * k],
+            exponents: vec![f64::NAN; k],
+            errors: vec![f64::NAN; k],
+        }
+    }
+
+    /// Renormalisation intervals of a run (settling included).
+    pub(crate) fn intervals(&self) -> usize {
+        self.settle + self.blocks * self.per_block
+    }
+
+    /// No result (before a run, or after one that failed).
+    pub(crate) fn forget(&mut self) {
+        self.exponents.fill(f64::NAN);
+        self.errors.fill(f64::NAN);
+    }
+
+    /// A fresh run: `state` (`n(1 + k)` values) becomes `y0` and the first `k` unit vectors.
+    pub(crate) fn begin(&mut self, state: &mut [f64], y0: &[f64]) {
+        let (n, k) = (self.n, self.k);
+        self.forget();
+        self.block_sum.fill(0.0);
+        state.fill(0.0);
+        state[..n].copy_from_slice(y0);
+        for j in 0..k {
+            state[n * (1 + j) + j] = 1.0;
+        }
+    }
+
+    /// End of interval `i` (0-based) of length `dt` at time `t`, `state` the integrated state
+    /// and tangents: QR of the tangent block, `Q` written back into `state`, `R` kept for
+    /// [`Benettin::apply_r_inverse`], and `ln|R_ii|` accumulated once settled.
+    pub(crate) fn renormalise(
+        &mut self,
+        state: &mut [f64],
+        i: usize,
+        dt: f64,
+        t: f64,
+    ) -> Result<(), LyapunovError> {
+        let (n, k) = (self.n, self.k);
+        for j in 0..k {
+            for r in 0..n {
+                self.factors[(r, j)] = state[n * (1 + j) + r];
+            }
+        }
+        let stack = MemStack::new(&mut self.mem);
+        qr::qr_in_place(
+            self.factors.as_mut(),
+            self.householder_factor.as_mut(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        );
+        for j in 0..k {
+            let r = self.factors[(j, j)];
+            if !(r.is_finite() && r != 0.0) {
+                return Err(LyapunovError::Degenerate { t });
+            }
+        }
+        // Q's first k columns: the Householder sequence applied to the first k unit vectors.
+        self.q.fill(0.0);
+        for j in 0..k {
+            self.q[(j, j)] = 1.0;
+        }
+        householder::apply_block_householder_sequence_on_the_left_in_place_with_conj(
+            self.factors.as_ref(),
+            self.householder_factor.as_ref(),
+            Conj::No,
+            self.q.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
+        for j in 0..k {
+            for r in 0..n {
+                state[n * (1 + j) + r] = self.q[(r, j)];
+            }
+        }
+        if i >= self.settle {
+            let j = i - self.settle;
+            for (e, s) in self.block_sum.iter_mut().enumerate() {
+                *s += self.factors[(e, e)].abs().ln();
+            }
+            if (j + 1) % self.per_block == 0 {
+                let b = j / self.per_block;
+                let span = self.per_block as f64 * dt;
+                for (m, s) in self.block_means[b * k..(b + 1) * k]
+                    .iter_mut()
+                    .zip(&mut self.block_sum)
+                {
+                    *m = *s / span;
+                    *s = 0.0;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `V ↦ V R⁻¹` on a tangent block `w` (`k` columns of `n`), in place, with the `R` of the
+    /// last renormalisation: column j becomes `(w_j − Σ_{i<j} R_ij x_i) / R_jj`.
+    pub(crate) fn apply_r_inverse(&self, w: &mut [f64]) {
+        let (n, k) = (self.n, self.k);
+        let r = &self.factors;
+        for j in 0..k {
+            let (done, rest) = w.split_at_mut(j * n);
+            let col = &mut rest[..n];
+            for i in 0..j {
+                let rij = r[(i, j)];
+                for (c, x) in col.iter_mut().zip(&done[i * n..(i + 1) * n]) {
+                    *c -= rij * x;
+                }
+            }
+            let rjj = r[(j, j)];
+            for c in col.iter_mut() {
+                *c /= rjj;
+            }
+        }
+    }
+
+    /// The exponents and their errors from the block means, after all intervals.
+    pub(crate) fn finish(&mut self) {
+        let (k, blocks) = (self.k, self.blocks);
+        for e in 0..k {
+            let mean = (0..blocks)
+                .map(|b| self.block_means[b * k + e])
+                .sum::<f64>()
+                / blocks as f64;
+            let var = (0..blocks)
+                .map(|b| (self.block_means[b * k + e] - mean).powi(2))
+                .sum::<f64>()
+                / (blocks - 1) as f64;
+            self.exponents[e] = mean;
+            self.errors[e] = (var / blocks as f64).sqrt();
+        }
+    }
+
+    pub(crate) fn exponents(&self) -> &[f64] {
+        &self.exponents
+    }
+
+    pub(crate) fn errors(&self) -> &[f64] {
+        &self.errors
+    }
 }
 
 impl std::fmt::Debug for Lyapunov {
@@ -272,13 +450,6 @@ impl Lyapunov {
                 ));
             }
         }
-        let block = qr::recommended_block_size::<f64>(dim, k);
-        let params = Default::default();
-        let req = qr::qr_in_place_scratch::<f64>(dim, k, block, Par::Seq, params).or(
-            householder::apply_block_householder_sequence_on_the_left_in_place_scratch::<f64>(
-                dim, block, k,
-            ),
-        );
         Ok(Lyapunov {
             settings: *settings,
             n: dim,
@@ -287,14 +458,7 @@ impl Lyapunov {
             stepper: AnyStepper::new(integration, dim * (1 + k), n_events),
             state: vec![0.0; dim * (1 + k)],
             jac_probe: vec![0.0; dim * dim],
-            factors: Mat::zeros(dim, k),
-            householder_factor: Mat::zeros(block, k),
-            q: Mat::zeros(dim, k),
-            mem: MemBuffer::new(req),
-            block_sum: vec![0.0; k],
-            block_means: vec![0.0; settings.blocks * k],
-            exponents: vec![f64::NAN; k],
-            errors: vec![f64::NAN; k],
+            benettin: Benettin::new(settings, dim, k),
             interval: f64::NAN,
             stats: Stats::default(),
         })
@@ -312,9 +476,8 @@ impl Lyapunov {
         t0: f64,
         y0: &[f64],
     ) -> Result<(), LyapunovError> {
-        let (n, k) = (self.n, self.k);
-        self.exponents.fill(f64::NAN);
-        self.errors.fill(f64::NAN);
+        let n = self.n;
+        self.benettin.forget();
         self.stats = Stats::default();
         if model.dim() != n || model.n_events() != self.n_events {
             return Err(LyapunovError::ModelMismatch {
@@ -338,23 +501,17 @@ impl Lyapunov {
         if !model.jacobian(t0, y0, &mut self.jac_probe) {
             return Err(LyapunovError::NoJacobian);
         }
-        let system = Variational { model, n, k };
+        let system = Variational {
+            model,
+            n,
+            k: self.k,
+        };
 
         // Start from the state and the first k unit vectors.
-        self.state.fill(0.0);
-        self.state[..n].copy_from_slice(y0);
-        for j in 0..k {
-            self.state[n * (1 + j) + j] = 1.0;
-        }
+        self.benettin.begin(&mut self.state, y0);
         self.stepper.reset(t0, &self.state);
-
-        let settle = self.settings.settle_intervals;
-        let per_block = self.settings.intervals_per_block;
-        let blocks = self.settings.blocks;
-        let total = settle + blocks * per_block;
         let bound = self.settings.state_bound;
-        self.block_sum.fill(0.0);
-        for i in 0..total {
+        for i in 0..self.benettin.intervals() {
             let t_end = t0 + (i + 1) as f64 * dt;
             let reason = self.stepper.advance_to(&system, t_end, &mut |_| {});
             if reason != StopReason::Reached {
@@ -369,116 +526,37 @@ impl Lyapunov {
                 self.stats += self.stepper.stats();
                 return Err(LyapunovError::Unbounded { bound, t: t_end });
             }
-            self.renormalise(t_end)?;
-            if i >= settle {
-                let j = i - settle;
-                for (e, s) in self.block_sum.iter_mut().enumerate() {
-                    *s += self.factors[(e, e)].abs().ln();
-                }
-                if (j + 1) % per_block == 0 {
-                    let b = j / per_block;
-                    let span = per_block as f64 * dt;
-                    for (m, s) in self.block_means[b * k..(b + 1) * k]
-                        .iter_mut()
-                        .zip(&mut self.block_sum)
-                    {
-                        *m = *s / span;
-                        *s = 0.0;
-                    }
-                }
-            }
+            self.renormalise(i, dt, t_end)?;
         }
-        for e in 0..k {
-            let mean = (0..blocks)
-                .map(|b| self.block_means[b * k + e])
-                .sum::<f64>()
-                / blocks as f64;
-            let var = (0..blocks)
-                .map(|b| (self.block_means[b * k + e] - mean).powi(2))
-                .sum::<f64>()
-                / (blocks - 1) as f64;
-            self.exponents[e] = mean;
-            self.errors[e] = (var / blocks as f64).sqrt();
-        }
+        self.benettin.finish();
         Ok(())
     }
 
-    /// QR of the tangent vectors; restart the stepper from the state and the columns of `Q`.
-    /// `R`'s diagonal stays in `self.factors`.
-    fn renormalise(&mut self, t: f64) -> Result<(), LyapunovError> {
-        let (n, k) = (self.n, self.k);
+    /// QR of the tangent vectors (accumulating `ln|R_ii|`); the stepper continues from the state
+    /// and the columns of `Q`.
+    fn renormalise(&mut self, i: usize, dt: f64, t: f64) -> Result<(), LyapunovError> {
         self.stats += self.stepper.stats();
-        let y = self.stepper.y();
-        self.state.copy_from_slice(y);
-        for j in 0..k {
-            for i in 0..n {
-                self.factors[(i, j)] = self.state[n * (1 + j) + i];
-            }
-        }
-        let stack = MemStack::new(&mut self.mem);
-        qr::qr_in_place(
-            self.factors.as_mut(),
-            self.householder_factor.as_mut(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
-        for j in 0..k {
-            let r = self.factors[(j, j)];
-            if !(r.is_finite() && r != 0.0) {
-                return Err(LyapunovError::Degenerate { t });
-            }
-        }
-        // Q's first k columns: the Householder sequence applied to the first k unit vectors.
-        self.q.fill(0.0);
-        for j in 0..k {
-            self.q[(j, j)] = 1.0;
-        }
-        householder::apply_block_householder_sequence_on_the_left_in_place_with_conj(
-            self.factors.as_ref(),
-            self.householder_factor.as_ref(),
-            Conj::No,
-            self.q.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut self.mem),
-        );
-        for j in 0..k {
-            for i in 0..n {
-                self.state[n * (1 + j) + i] = self.q[(i, j)];
-            }
-        }
+        self.state.copy_from_slice(self.stepper.y());
+        self.benettin.renormalise(&mut self.state, i, dt, t)?;
         debug_assert_eq!(self.stepper.t(), t);
         // The stepper takes `Q` as the new tangent block; a multistep method maps its history
-        // by the same `V ↦ V R⁻¹` (column j: `(w_j − Σ_{i<j} R_ij x_i) / R_jj`, in place).
-        let r = &self.factors;
+        // by the same `V ↦ V R⁻¹`.
+        let benettin = &self.benettin;
         self.stepper
-            .transform_tail(&self.state, n, &mut |w: &mut [f64]| {
-                for j in 0..k {
-                    let (done, rest) = w.split_at_mut(j * n);
-                    let col = &mut rest[..n];
-                    for i in 0..j {
-                        let rij = r[(i, j)];
-                        for (c, x) in col.iter_mut().zip(&done[i * n..(i + 1) * n]) {
-                            *c -= rij * x;
-                        }
-                    }
-                    let rjj = r[(j, j)];
-                    for c in col.iter_mut() {
-                        *c /= rjj;
-                    }
-                }
+            .transform_tail(&self.state, self.n, &mut |w: &mut [f64]| {
+                benettin.apply_r_inverse(w)
             });
         Ok(())
     }
 
     /// Exponents per unit τ, in the order of the QR (descending for a converged run).
     pub fn exponents(&self) -> &[f64] {
-        &self.exponents
+        self.benettin.exponents()
     }
 
     /// Error estimates of [`exponents`](Self::exponents): std of block means / √blocks.
     pub fn errors(&self) -> &[f64] {
-        &self.errors
+        self.benettin.errors()
     }
 
     /// The renormalisation interval used in the last run (τ).
@@ -488,7 +566,7 @@ impl Lyapunov {
 
     /// Exponent `i` per renormalisation interval (per forcing period for forced models).
     pub fn per_interval(&self, i: usize) -> f64 {
-        self.exponents[i] * self.interval
+        self.benettin.exponents()[i] * self.interval
     }
 
     /// State (first `n` components) at the end of the last run.

@@ -234,62 +234,124 @@ impl Strobe {
         mut series: Option<&mut TimeSeries>,
     ) -> StopReason {
         let dim = model.dim();
-        self.size_for(dim);
-        if n_periods == 0 {
-            return StopReason::Reached;
+        let mut run = self.begin(dim, stepper.t(), n_periods, points, series.as_deref_mut());
+        let (y, f) = (&mut self.y, &mut self.f);
+        while let Some(t_k) = run.target() {
+            let stop = stepper.advance_to(model, t_k, &mut |dense: &dyn DenseOutput| {
+                if let Some(ts) = series.as_deref_mut() {
+                    run.observe(dense, ts, model, y, f);
+                }
+            });
+            if stop != StopReason::Reached {
+                return stop;
+            }
+            run.reached(stepper.y(), points);
         }
-        let t_start = stepper.t();
+        StopReason::Reached
+    }
+
+    /// The bookkeeping of one [`Strobe::run`] from `t_start`, to be driven step by step: the
+    /// batched analysis ([`crate::batch`]) advances many lanes at once and cannot block in a
+    /// call per lane. Reserves the output as `run` does.
+    ///
+    /// # Panics
+    /// If `series` was built for a different dimension than `dim`.
+    pub(crate) fn begin(
+        &mut self,
+        dim: usize,
+        t_start: f64,
+        n_periods: usize,
+        points: &mut Vec<f64>,
+        series: Option<&mut TimeSeries>,
+    ) -> StrobeRun {
+        self.size_for(dim);
         let k_first = self.next_index(t_start);
         let t_last = self.section_time(k_first + n_periods as i64 - 1);
         points.reserve(n_periods * dim);
-
         // First grid sample strictly after the start.
         let s = series.as_ref().map_or(1, |ts| ts.samples_per_period) as i64;
         let mut m = (k_first - 1) * s;
-        if let Some(ts) = series.as_deref_mut() {
+        if let Some(ts) = series {
             assert_eq!(ts.dim, dim, "time series built for another dimension");
             ts.reserve(n_periods * ts.samples_per_period);
             while self.sample_time(m, s) <= t_start {
                 m += 1;
             }
         }
-
-        let (tau0, period) = (self.tau0, self.period);
-        let (y, f) = (&mut self.y, &mut self.f);
-        let mut observer = |dense: &dyn DenseOutput| {
-            let Some(ts) = series.as_deref_mut() else {
-                return;
-            };
-            let t_hi = dense.t_end().min(t_last);
-            loop {
-                let tm = sample_time(tau0, period, m, s);
-                if tm > t_hi {
-                    break;
-                }
-                dense.eval(tm, y);
-                ts.t.push(tm);
-                for (col, &i) in ts.values.iter_mut().zip(&ts.components) {
-                    col.push(y[i]);
-                }
-                if !ts.derivatives.is_empty() {
-                    model.rhs(tm, y, f);
-                    for (col, &i) in ts.rates.iter_mut().zip(&ts.derivatives) {
-                        col.push(f[i]);
-                    }
-                }
-                m += 1;
-            }
-        };
-
-        for p in 0..n_periods {
-            let t_k = section_time(tau0, period, k_first + p as i64);
-            let stop = stepper.advance_to(model, t_k, &mut observer);
-            if stop != StopReason::Reached {
-                return stop;
-            }
-            points.extend_from_slice(stepper.y());
+        StrobeRun {
+            tau0: self.tau0,
+            period: self.period,
+            k_first,
+            n_periods,
+            done: 0,
+            t_last,
+            m,
+            s,
         }
-        StopReason::Reached
+    }
+}
+
+/// One stretch of section periods in progress (see [`Strobe::begin`]): the next section time to
+/// land on, and the next grid sample of the time series.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StrobeRun {
+    tau0: f64,
+    period: f64,
+    k_first: i64,
+    n_periods: usize,
+    /// Section times reached so far.
+    done: usize,
+    t_last: f64,
+    /// Next grid sample and samples per period.
+    m: i64,
+    s: i64,
+}
+
+impl StrobeRun {
+    /// The next section time to land on, `None` when all periods are done.
+    pub(crate) fn target(&self) -> Option<f64> {
+        (self.done < self.n_periods)
+            .then(|| section_time(self.tau0, self.period, self.k_first + self.done as i64))
+    }
+
+    /// An accepted step's dense output: the grid samples it covers (up to the last section time)
+    /// into `ts`. `y` and `f` are scratch; `y` takes the whole interpolated state, so it may be
+    /// longer than the model's dimension when the integration carries extra components.
+    #[inline]
+    pub(crate) fn observe<M: Model + ?Sized>(
+        &mut self,
+        dense: &dyn DenseOutput,
+        ts: &mut TimeSeries,
+        model: &M,
+        y: &mut [f64],
+        f: &mut [f64],
+    ) {
+        let t_hi = dense.t_end().min(self.t_last);
+        loop {
+            let tm = sample_time(self.tau0, self.period, self.m, self.s);
+            if tm > t_hi {
+                break;
+            }
+            dense.eval(tm, y);
+            ts.t.push(tm);
+            for (col, &i) in ts.values.iter_mut().zip(&ts.components) {
+                col.push(y[i]);
+            }
+            if !ts.derivatives.is_empty() {
+                let n = ts.dim;
+                model.rhs(tm, &y[..n], &mut f[..n]);
+                for (col, &i) in ts.rates.iter_mut().zip(&ts.derivatives) {
+                    col.push(f[i]);
+                }
+            }
+            self.m += 1;
+        }
+    }
+
+    /// The current target was reached with state `y` (the model's `dim` values): append it.
+    pub(crate) fn reached(&mut self, y: &[f64], points: &mut Vec<f64>) {
+        points.extend_from_slice(y);
+        self.done += 1;
     }
 }
 
