@@ -38,29 +38,29 @@ const SIGN: [f64; 6] = [1.0, -1.0, -1.0, -1.0, 1.0, 1.0];
 pub struct BevelGear {
     params: BevelParams,
     /// 2ζ_i.
-    two_zeta: [f64; 6],
-    k: [f64; 6],
+    pub(super) two_zeta: [f64; 6],
+    pub(super) k: [f64; 6],
     /// s_i·2ζh_i·d_i: coefficient of x_n' in the support equations.
-    damp_coupling: [f64; 6],
+    pub(super) damp_coupling: [f64; 6],
     /// s_i·kh_i·e_i: coefficient of g(x_n) in the support equations.
-    force_coupling: [f64; 6],
+    pub(super) force_coupling: [f64; 6],
     /// m_i of the mesh equation.
-    m: [f64; 6],
-    two_zeta_h_c6: f64,
-    c6: f64,
-    omega_h: f64,
+    pub(super) m: [f64; 6],
+    pub(super) two_zeta_h_c6: f64,
+    pub(super) c6: f64,
+    pub(super) omega_h: f64,
     /// Nonzero stiffness harmonics: (l, κ_l cos φ_l, κ_l sin φ_l).
-    n_kappa: usize,
-    kappa_cs: [(f64, f64); HARMONICS],
+    pub(super) n_kappa: usize,
+    pub(super) kappa_cs: [(f64, f64); HARMONICS],
     /// Transmission-error harmonics folded with (lω_h)²: (ε_l (lω_h)² cos φ, ... sin φ).
-    n_eps: usize,
-    eps_cs: [(f64, f64); HARMONICS],
+    pub(super) n_eps: usize,
+    pub(super) eps_cs: [(f64, f64); HARMONICS],
     /// Number of harmonics to generate by recurrence.
-    n_harm: usize,
-    poly: Option<[f64; 4]>,
+    pub(super) n_harm: usize,
+    pub(super) poly: Option<[f64; 4]>,
     /// 1/b: the polynomial's argument x/b is taken as x·(1/b), a multiplication instead of a
     /// division on each right-hand side's critical path (the two differ by at most an ulp).
-    inv_b: f64,
+    pub(super) inv_b: f64,
     fit: Option<PolynomialFit>,
     warnings: Vec<String>,
 }

@@ -6,6 +6,7 @@
 
 pub mod backlash;
 pub mod bevel;
+pub mod lanes;
 pub mod params;
 pub mod physical;
 pub mod reference;
@@ -91,6 +92,28 @@ pub trait Model: Send + Sync {
     fn mesh(&self) -> Option<MeshInfo> {
         None
     }
+}
+
+/// `L` independent copies of a first-order system (one per *lane*, each with its own
+/// parameters), evaluated together so that one vector instruction serves every lane.
+///
+/// The state is stored component-major (structure of arrays): `y[i][l]` is component `i` of
+/// lane `l`, so the integrator's stage combinations and the model's arithmetic run on whole
+/// `[f64; L]` rows. Lane `l` of [`LaneModel::rhs_lanes`] must be, bit for bit,
+/// [`LaneModel::rhs_lane`] for that lane: the batched integrator ([`crate::integrate::lanes`])
+/// promises every lane exactly the numbers of the scalar integrator on the scalar model, which
+/// is what keeps a sweep's results independent of how its points were grouped.
+pub trait LaneModel<const L: usize>: Sync {
+    /// Components per lane.
+    fn dim(&self) -> usize;
+
+    /// `f` for every lane at its own time `t[l]`: `dydt[i][l] = f_l(t[l], y[·][l])_i`. Both
+    /// slices have [`LaneModel::dim`] rows.
+    fn rhs_lanes(&self, t: &[f64; L], y: &[[f64; L]], dydt: &mut [[f64; L]]);
+
+    /// `f` of lane `lane` alone, on a plain state vector (per-lane work such as the first step
+    /// and the dense output).
+    fn rhs_lane(&self, lane: usize, t: f64, y: &[f64], dydt: &mut [f64]);
 }
 
 impl<M: Model + ?Sized> Model for &M {

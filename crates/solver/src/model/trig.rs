@@ -13,6 +13,11 @@
 //! random arguments, with the identities `sin² + cos² = 1` and odd/even symmetry). The model only
 //! needs absolute accuracy near 10⁻¹⁶, as the forcing is `1 + κ cos(…)`.
 //!
+//! [`sin_cos_lanes`] is the same function on `L` arguments at once, for the lane-batched model
+//! ([`super::lanes`]): it performs, per lane, exactly the floating-point operations of
+//! [`sin_cos`] (they share the reduction and the kernels), so every lane's result is bit for bit
+//! the scalar one, but it is branch-free in the common path, so the compiler can vectorise it.
+//!
 //! The coefficients are published constants: the three-part split of π/2 and the kernel
 //! polynomials of fdlibm (`e_rem_pio2.c`, `k_sin.c`, `k_cos.c`, Sun Microsystems 1993), the same
 //! ones musl and glibc's generic code use.
@@ -58,6 +63,20 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if kf.is_nan() || kf.abs() >= K_MAX {
         return x.sin_cos();
     }
+    let (s, c) = reduced_sin_cos(x, kf);
+    match (kf as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// `sin` and `cos` of `x − kf·π/2` for the integer `kf` nearest `x·2/π` (|kf| < 2^20): the
+/// reduction and the two kernels, shared by [`sin_cos`] and [`sin_cos_lanes`] so that both
+/// perform the very same operations.
+#[inline(always)]
+fn reduced_sin_cos(x: f64, kf: f64) -> (f64, f64) {
     // r + y = x − k·π/2 in two parts: the products k·PIO2_1 and k·PIO2_2 are exact, so is the
     // first difference (Sterbenz), and the second is an exact two-sum; the tail y then lets the
     // kernels round once, as fdlibm's do.
@@ -78,11 +97,58 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let hz = 0.5 * z;
     let w1 = 1.0 - hz;
     let c = w1 + (((1.0 - w1) - hz) + (p - r * y));
-    match (kf as i64) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
+    (s, c)
+}
+
+/// `(sin x[l], cos x[l])` for every lane, each bit for bit [`sin_cos`]`(x[l])`, written for the
+/// vectoriser: one straight pass per step over the lanes, the quadrant taken from the bits of
+/// the rounding sum, quadrant swaps and sign flips as bit masks. Lanes outside the fast range
+/// (|k| ≥ 2^20, NaN, ±∞) are found by one test over all lanes and redone by the scalar
+/// function afterwards, a path a sweep essentially never takes.
+#[inline(always)]
+pub fn sin_cos_lanes<const L: usize>(x: &[f64; L]) -> ([f64; L], [f64; L]) {
+    let mut s = [0.0; L];
+    let mut c = [0.0; L];
+    let mut slow = [false; L];
+    for l in 0..L {
+        let m = x[l] * std::f64::consts::FRAC_2_PI + ROUND_MAGIC;
+        let kf = m - ROUND_MAGIC;
+        // The scalar test; the compiler merges it into one unordered compare.
+        slow[l] = kf.is_nan() || kf.abs() >= K_MAX;
+        let (sr, cr) = reduced_sin_cos(x[l], kf);
+        // For |k| < 2^51 the sum m lies in [2^52, 2^53), where the ulp is 1, so its two lowest
+        // mantissa bits are k mod 4 (1.5·2^52 is a multiple of 4): the quadrant without a
+        // float-to-integer conversion.
+        let q = m.to_bits() & 3;
+        // Odd quadrants swap sin and cos; sin is negated in quadrants 2, 3 and cos in 1, 2.
+        let swap = (q & 1).wrapping_neg();
+        let (sb, cb) = (sr.to_bits(), cr.to_bits());
+        let sin_bits = (cb & swap) | (sb & !swap);
+        let cos_bits = (sb & swap) | (cb & !swap);
+        let sin_sign = (q >> 1) << 63;
+        let cos_sign = ((q ^ (q >> 1)) & 1) << 63;
+        s[l] = f64::from_bits(sin_bits ^ sin_sign);
+        c[l] = f64::from_bits(cos_bits ^ cos_sign);
+    }
+    if slow.iter().fold(false, |a, &b| a | b) {
+        fix_slow_lanes(x, &slow, &mut s, &mut c);
+    }
+    (s, c)
+}
+
+/// The rare path of [`sin_cos_lanes`]: the lanes marked `slow` through the scalar function.
+#[cold]
+#[inline(never)]
+fn fix_slow_lanes<const L: usize>(
+    x: &[f64; L],
+    slow: &[bool; L],
+    s: &mut [f64; L],
+    c: &mut [f64; L],
+) {
+    for l in 0..L {
+        if slow[l] {
+            (s[l], c[l]) = sin_cos(x[l]);
+        }
     }
 }
 
@@ -168,5 +234,170 @@ mod tests {
         assert!(s.is_nan() && c.is_nan());
         let (s, c) = sin_cos(f64::INFINITY);
         assert!(s.is_nan() && c.is_nan());
+    }
+
+    fn assert_lanes_match<const L: usize>(x: &[f64; L]) {
+        let (s, c) = sin_cos_lanes(x);
+        for l in 0..L {
+            let (s0, c0) = sin_cos(x[l]);
+            assert_eq!(
+                (s[l].to_bits(), c[l].to_bits()),
+                (s0.to_bits(), c0.to_bits()),
+                "x = {:e} ({:#x}): lanes ({}, {}) vs scalar ({s0}, {c0})",
+                x[l],
+                x[l].to_bits(),
+                s[l],
+                c[l]
+            );
+        }
+    }
+
+    /// The lane version is the scalar one bit for bit on seeded random arguments over the ranges
+    /// a sweep reaches (both lane widths the sweep uses).
+    #[test]
+    fn lanes_match_scalar_bit_for_bit_on_random_arguments() {
+        let mut rng = SplitMix64::new(0x1A4E5);
+        for &range in &[1.0, std::f64::consts::FRAC_PI_4, 1e3, 1.6e6] {
+            for _ in 0..100_000 / 8 {
+                let x8: [f64; 8] = std::array::from_fn(|_| rng.symmetric() * range);
+                assert_lanes_match(&x8);
+                let x4: [f64; 4] = std::array::from_fn(|_| rng.symmetric() * range);
+                assert_lanes_match(&x4);
+            }
+        }
+    }
+
+    /// Huge and non-finite arguments mixed with ordinary ones (the slow lanes must be fixed
+    /// without disturbing the others), signed zeros, and exact multiples of π/4 and π/2 and their
+    /// neighbours, where the quadrant switches and the rounding of k is a tie or nearly one.
+    #[test]
+    fn lanes_match_scalar_on_special_and_boundary_arguments() {
+        let specials = [
+            0.0,
+            -0.0,
+            1e7,
+            -1e7,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1.0,
+            -2.5,
+            1_647_099.0, // just above the fast range: |x·2/π| ≥ 2^20
+            1_647_098.0,
+            -1_647_099.5,
+        ];
+        // Every rotation of the specials through the lanes, so each sits beside each.
+        for shift in 0..specials.len() {
+            let x8: [f64; 8] = std::array::from_fn(|l| specials[(shift + l) % specials.len()]);
+            assert_lanes_match(&x8);
+            let x4: [f64; 4] = std::array::from_fn(|l| specials[(shift + 3 * l) % specials.len()]);
+            assert_lanes_match(&x4);
+        }
+        // One slow lane among fast ones, in every position.
+        for pos in 0..8 {
+            let mut x8 = [0.3, -1.2, 7.0, 100.0, -5e5, 2.0, 1e-8, 3.0];
+            x8[pos] = f64::NAN;
+            assert_lanes_match(&x8);
+            x8[pos] = 1e12;
+            assert_lanes_match(&x8);
+        }
+        let mut boundaries = Vec::new();
+        for k in -200i32..=200 {
+            for base in [std::f64::consts::FRAC_PI_4, std::f64::consts::FRAC_PI_2] {
+                let x = k as f64 * base;
+                boundaries.extend([x, x.next_up(), x.next_down(), x + 1e-9, x - 1e-9]);
+            }
+        }
+        // Near the end of the fast range, |k| ≈ 2^20.
+        for k in [1_048_575.0f64, 1_048_576.0, -1_048_575.0, -1_048_576.0] {
+            for d in [-0.5, -0.25, 0.0, 0.25, 0.49, 0.5, 0.51] {
+                let x = (k + d) * std::f64::consts::FRAC_PI_2;
+                boundaries.extend([x, x.next_up(), x.next_down()]);
+            }
+        }
+        for chunk in boundaries.chunks_exact(8) {
+            assert_lanes_match::<8>(chunk.try_into().unwrap());
+        }
+        for chunk in boundaries.chunks_exact(4) {
+            assert_lanes_match::<4>(chunk.try_into().unwrap());
+        }
+    }
+
+    /// The claim the lane version rests on: for |k| < 2^51 the two low bits of the rounding sum
+    /// `x·2/π + 1.5·2^52` are `(k as i64) & 3`, k being the rounded value. Checked on random
+    /// arguments of every magnitude up to the limit (log-uniform), on every k in −1000..1000
+    /// with offsets around the rounding ties, and next to ±2^51.
+    #[test]
+    fn quadrant_from_the_bits_of_the_rounding_sum() {
+        let check = |scaled: f64| {
+            let m = scaled + ROUND_MAGIC;
+            let kf = m - ROUND_MAGIC;
+            assert!(kf.abs() < 2f64.powi(51), "{scaled}");
+            assert_eq!(
+                m.to_bits() & 3,
+                ((kf as i64) & 3) as u64,
+                "x·2/π = {scaled}"
+            );
+        };
+        let mut rng = SplitMix64::new(51);
+        for _ in 0..200_000 {
+            let mag = 2f64.powf(rng.next_f64() * 50.9);
+            let x = rng.symmetric() * mag * std::f64::consts::FRAC_PI_2;
+            check(x * std::f64::consts::FRAC_2_PI);
+        }
+        for k in -1000i64..1000 {
+            for d in [-0.5, -0.499_999, -0.25, 0.0, 0.25, 0.499_999, 0.5] {
+                check(k as f64 + d);
+            }
+        }
+        let edge = 2f64.powi(51);
+        for v in [
+            edge - 1.0,
+            edge - 2.0,
+            edge - 3.0,
+            edge - 4.5,
+            -edge + 1.0,
+            -edge + 2.5,
+        ] {
+            check(v);
+        }
+    }
+
+    /// An AVX-512 copy of the lane version, as the batched integrator compiles it (also the
+    /// function to read in `objdump` to see the vector code); checked where the CPU has the
+    /// features, skipped elsewhere.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx512_copy_matches_scalar() {
+        #[inline(never)]
+        #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+        unsafe fn sin_cos_lanes_avx512(x: &[f64; 8]) -> ([f64; 8], [f64; 8]) {
+            sin_cos_lanes(x)
+        }
+        if !is_x86_feature_detected!("avx512f")
+            || !is_x86_feature_detected!("avx512dq")
+            || !is_x86_feature_detected!("avx512vl")
+        {
+            return;
+        }
+        let mut rng = SplitMix64::new(8);
+        for _ in 0..10_000 {
+            let x: [f64; 8] = std::array::from_fn(|_| rng.symmetric() * 1e4);
+            // SAFETY: the features were detected above.
+            let (s, c) = unsafe { sin_cos_lanes_avx512(&x) };
+            for l in 0..8 {
+                let (s0, c0) = sin_cos(x[l]);
+                assert_eq!(
+                    (s[l].to_bits(), c[l].to_bits()),
+                    (s0.to_bits(), c0.to_bits())
+                );
+            }
+        }
     }
 }
