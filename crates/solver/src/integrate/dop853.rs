@@ -252,27 +252,27 @@ pub mod tableau {
 use tableau::{A, BHH, B_ROW, C, D, E5, STAGES};
 
 /// Safety factor of the step-size proposal.
-const SAFETY: f64 = 0.9;
+pub(crate) const SAFETY: f64 = 0.9;
 /// PI stabilisation exponent (Hairer's `beta`).
-const BETA: f64 = 0.04;
+pub(crate) const BETA: f64 = 0.04;
 /// Exponent of the current error in the proposal.
-const EXPO: f64 = 1.0 / 8.0 - BETA * 0.2;
+pub(crate) const EXPO: f64 = 1.0 / 8.0 - BETA * 0.2;
 /// Smallest ratio `h_new / h`.
-const FAC_MIN: f64 = 0.333;
+pub(crate) const FAC_MIN: f64 = 0.333;
 /// Largest ratio `h_new / h`.
-const FAC_MAX: f64 = 6.0;
+pub(crate) const FAC_MAX: f64 = 6.0;
 /// Floor of the remembered error (keeps the PI term bounded after tiny errors).
-const ERR_OLD_MIN: f64 = 1e-4;
+pub(crate) const ERR_OLD_MIN: f64 = 1e-4;
 /// A step is too small when `0.1·h ≤ UROUND·|t|` (Hairer's test).
-const UROUND: f64 = f64::EPSILON;
+pub(crate) const UROUND: f64 = f64::EPSILON;
 /// The last step towards a requested time may be stretched by up to 1% to avoid a sliver step.
-const LAND_STRETCH: f64 = 1.01;
+pub(crate) const LAND_STRETCH: f64 = 1.01;
 /// Consecutive trials with a non-finite result (each shrinking `h` fourfold) before giving up.
-const MAX_NONFINITE_TRIALS: u32 = 8;
+pub(crate) const MAX_NONFINITE_TRIALS: u32 = 8;
 /// Stage vectors kept per step: the 12 stages and the FSAL stage `f(t + h, y1)` (index 12).
-const K_MAIN: usize = 13;
+pub(crate) const K_MAIN: usize = 13;
 /// Index of the FSAL stage.
-const K_FSAL: usize = 12;
+pub(crate) const K_FSAL: usize = 12;
 
 /// Scratch of the lazily built dense output of the current step.
 #[derive(Debug, Clone)]
@@ -346,9 +346,9 @@ struct StepDense<'a, M: ?Sized> {
 /// The nonzero entries of one tableau row as fixed-length arrays: the stage indices `j` and the
 /// coefficients `a`, so that each row's combination is compiled with its length and indices as
 /// constants (no inner branch, no per-entry bounds check).
-struct Row<const N: usize> {
-    j: [usize; N],
-    a: [f64; N],
+pub(crate) struct Row<const N: usize> {
+    pub(crate) j: [usize; N],
+    pub(crate) a: [f64; N],
 }
 
 /// `entries` (one row of [`tableau`]) as a [`Row`]; a length mismatch fails at compile time.
@@ -366,24 +366,24 @@ const fn row<const N: usize>(entries: &[(usize, f64)]) -> Row<N> {
 }
 
 /// Rows 1..11 of `A` (the stages), the weights `b`, the estimators and the dense-output rows.
-const R1: Row<1> = row(A[1]);
-const R2: Row<2> = row(A[2]);
-const R3: Row<2> = row(A[3]);
-const R4: Row<3> = row(A[4]);
-const R5: Row<3> = row(A[5]);
-const R6: Row<4> = row(A[6]);
-const R7: Row<5> = row(A[7]);
-const R8: Row<6> = row(A[8]);
-const R9: Row<7> = row(A[9]);
-const R10: Row<8> = row(A[10]);
-const R11: Row<9> = row(A[11]);
-const RB: Row<8> = row(A[B_ROW]);
-const RE5: Row<8> = row(&E5);
-const RBHH: Row<3> = row(&BHH);
-const R13: Row<8> = row(A[13]);
-const R14: Row<8> = row(A[14]);
-const R15: Row<8> = row(A[15]);
-const RD: [Row<12>; 4] = [row(&D[0]), row(&D[1]), row(&D[2]), row(&D[3])];
+pub(crate) const R1: Row<1> = row(A[1]);
+pub(crate) const R2: Row<2> = row(A[2]);
+pub(crate) const R3: Row<2> = row(A[3]);
+pub(crate) const R4: Row<3> = row(A[4]);
+pub(crate) const R5: Row<3> = row(A[5]);
+pub(crate) const R6: Row<4> = row(A[6]);
+pub(crate) const R7: Row<5> = row(A[7]);
+pub(crate) const R8: Row<6> = row(A[8]);
+pub(crate) const R9: Row<7> = row(A[9]);
+pub(crate) const R10: Row<8> = row(A[10]);
+pub(crate) const R11: Row<9> = row(A[11]);
+pub(crate) const RB: Row<8> = row(A[B_ROW]);
+pub(crate) const RE5: Row<8> = row(&E5);
+pub(crate) const RBHH: Row<3> = row(&BHH);
+pub(crate) const R13: Row<8> = row(A[13]);
+pub(crate) const R14: Row<8> = row(A[14]);
+pub(crate) const R15: Row<8> = row(A[15]);
+pub(crate) const RD: [Row<12>; 4] = [row(&D[0]), row(&D[1]), row(&D[2]), row(&D[3])];
 
 /// Components combined per block. Every buffer holds its vectors at a `stride` that is `dim`
 /// rounded up to a whole number of blocks (the padding stays zero), so the combinations run over

@@ -15,6 +15,7 @@
 pub mod bdf;
 pub mod dop853;
 pub mod events;
+pub mod lanes;
 pub mod rk4;
 
 use crate::model::Model;

@@ -1,0 +1,928 @@
+//! DOP853 on `L` independent lanes in lockstep: one vector instruction per `L` operating points.
+//!
+//! Why: one point's 12-stage step is a dependency chain (stage `s` needs `f` of stage `s − 1`),
+//! which leaves most of a core's floating-point units idle (docs/performance.md, section 3).
+//! Integrating `L` points at once — one per SIMD lane, e.g. 8 doubles in an AVX-512 register —
+//! fills them: every stage combination and every model evaluation ([`LaneModel::rhs_lanes`])
+//! serves all lanes with the same instructions.
+//!
+//! The promise: every lane follows, bit for bit, what the scalar [`Dop853`](super::dop853::Dop853)
+//! does on that lane's model without switching events — the same step sizes, accept/reject
+//! decisions, states, counters ([`Stats`]), stop reasons, landing on requested times (the
+//! stretch rule, clipped steps and the PI memory rules), step budget per request and failure
+//! rules. Rust never contracts `a·b + c` into an FMA, so doing the same IEEE operations in the
+//! same order per lane is enough; the three compiled copies of the step loop ([`Kernels`])
+//! differ only in register width. This is what lets a sweep write byte-identical results
+//! whether or not its points were batched.
+//!
+//! Layout: component-major (structure of arrays) as [`LaneModel`]: the state is `y[i][l]`
+//! (component `i`, lane `l`), the stages `k[s·dim + i][l]`. The stage states
+//! `y + h Σ a_sj k_j` are loops over components × lanes with a per-lane `h[l]` and stage times
+//! `t[l] + c_s h[l]`. The step control (step choice, clipping, `powf`, accept/reject, PI memory)
+//! runs per lane, in scalar code, after each vectorised attempt. The FSAL stage is evaluated for
+//! all lanes (only accepted lanes commit it). Lanes without a request, or whose request stopped,
+//! go through the vector step with `h = 0` on their own state and are ignored. The first step,
+//! the start and the dense output are per-lane work through [`LaneModel::rhs_lane`], with the
+//! formulas of the scalar integrator.
+//!
+//! The step loop is compiled three times ([`Kernels`]); a model's `rhs_lanes` benefits from the
+//! wider copies only if it is inlined into them, so lane models should mark it
+//! `#[inline(always)]` (a separately compiled `rhs_lanes` runs at the baseline width: on a
+//! Lorenz lane model that cost about 20% of the step).
+//!
+//! A lane may carry components that take no part in its step control (e.g. tangent vectors of
+//! a variational system): with `err_dim < dim` the error norm, the first-step norms and the
+//! finiteness checks of that lane see only its first `err_dim` components, so it follows a
+//! scalar DOP853 of dimension `err_dim` exactly (the others are masked by a select, so a NaN
+//! there cannot leak into the norm).
+
+use std::cell::RefCell;
+
+use super::dop853::tableau::{C, STAGES};
+use super::dop853::{
+    Row, BETA, ERR_OLD_MIN, EXPO, FAC_MAX, FAC_MIN, K_FSAL, K_MAIN, LAND_STRETCH,
+    MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3, R4, R5, R6, R7, R8, R9, RB, RBHH,
+    RD, RE5, SAFETY, UROUND,
+};
+use super::{DenseOutput, Settings, Stats, StopReason};
+use crate::model::LaneModel;
+
+/// Which compiled copy of the step loop runs. All give the same numbers bit for bit; they differ
+/// in the instructions the compiler may use for the lane arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernels {
+    /// Plain x86-64 (SSE2) or the target's default.
+    Baseline,
+    /// AVX2 + FMA (256-bit registers: 4 lanes per instruction).
+    Avx2,
+    /// AVX-512 F/DQ/VL (512-bit registers: 8 lanes per instruction).
+    Avx512,
+}
+
+impl Kernels {
+    /// Whether the running CPU can execute this copy (a cached CPUID read).
+    pub fn available(self) -> bool {
+        match self {
+            Kernels::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx512 => {
+                Kernels::Avx2.available()
+                    && std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest copy the running CPU can execute.
+    pub fn widest() -> Kernels {
+        Kernels::Avx512.usable()
+    }
+
+    /// `self` if available, else the next narrower copy that is.
+    fn usable(self) -> Kernels {
+        match self {
+            Kernels::Avx512 if Kernels::Avx512.available() => Kernels::Avx512,
+            Kernels::Avx512 | Kernels::Avx2 if Kernels::Avx2.available() => Kernels::Avx2,
+            _ => Kernels::Baseline,
+        }
+    }
+}
+
+/// Where a lane is in its current request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Request {
+    /// No target: the lane is ignored by [`Dop853Lanes::run`].
+    Idle,
+    /// A target was set; the checks and the start of `advance_to` have not run yet.
+    Pending,
+    /// Stepping towards the target.
+    Running,
+}
+
+/// The per-lane integrator state: what the scalar `Dop853` keeps between and within calls.
+#[derive(Debug, Clone, Copy)]
+struct LaneControl {
+    t: f64,
+    /// Error-controlled proposal for the next step (`0`: none yet).
+    h_prop: f64,
+    /// Error of the last accepted step (PI memory).
+    err_old: f64,
+    rejected_last: bool,
+    /// `k_0` belongs to the current state.
+    started: bool,
+    /// Components that enter the error norm and the finiteness checks (`1..=dim`).
+    err_dim: usize,
+    stats: Stats,
+    /// The requested time of the current request.
+    target: f64,
+    request: Request,
+    /// Steps spent on the current request (its `max_steps` budget).
+    steps: u64,
+    /// Consecutive non-finite trials in the current request.
+    nonfinite_trials: u32,
+}
+
+impl LaneControl {
+    fn new(err_dim: usize) -> Self {
+        LaneControl {
+            t: 0.0,
+            h_prop: 0.0,
+            err_old: ERR_OLD_MIN,
+            rejected_last: false,
+            started: false,
+            err_dim,
+            stats: Stats::default(),
+            target: 0.0,
+            request: Request::Idle,
+            steps: 0,
+            nonfinite_trials: 0,
+        }
+    }
+}
+
+/// One lane's whole integrator state, to park a lane and continue it later exactly where it
+/// was ([`Dop853Lanes::save_lane`], [`Dop853Lanes::restore_lane`]).
+#[derive(Debug, Clone)]
+pub struct LaneSnapshot {
+    control: LaneControl,
+    y: Vec<f64>,
+    /// `k_0 = f(t, y)` (the FSAL stage of the last accepted step).
+    k0: Vec<f64>,
+}
+
+impl LaneSnapshot {
+    /// An empty snapshot for lanes of `dim` components (storage allocated here).
+    pub fn new(dim: usize) -> Self {
+        LaneSnapshot {
+            control: LaneControl::new(dim),
+            y: vec![0.0; dim],
+            k0: vec![0.0; dim],
+        }
+    }
+
+    /// Components per lane.
+    pub fn dim(&self) -> usize {
+        self.y.len()
+    }
+}
+
+/// Scratch of the lazily built dense output of one lane's current step (shared by the lanes,
+/// whose observers run one after the other).
+#[derive(Debug, Clone)]
+struct DenseWork {
+    /// Whether `cont` holds the current step's coefficients.
+    ready: bool,
+    /// The three extra stages (13, 14, 15), `dim` each.
+    extra: Vec<f64>,
+    /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, `dim` each.
+    cont: Vec<f64>,
+    ytmp: Vec<f64>,
+    /// Right-hand side evaluations spent building, not yet added to the lane's stats.
+    evals: u64,
+}
+
+/// Per-lane vectors for the scalar parts (start, first step).
+#[derive(Debug, Clone)]
+struct LaneVectors {
+    y: Vec<f64>,
+    f0: Vec<f64>,
+    f1: Vec<f64>,
+    ytmp: Vec<f64>,
+}
+
+/// DOP853 on `L` lanes in lockstep; see the module docs. All scratch is allocated in
+/// [`Dop853Lanes::new`]; the step loop allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Dop853Lanes<const L: usize> {
+    dim: usize,
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+    h_init: f64,
+    max_steps: u64,
+    lanes: [LaneControl; L],
+    /// State `y[i][l]`.
+    y: Vec<[f64; L]>,
+    y_new: Vec<[f64; L]>,
+    ytmp: Vec<[f64; L]>,
+    /// Stages `k_0 … k_12`, `dim` rows each; `k_0 = f(t, y)` between steps.
+    k: Vec<[f64; L]>,
+    vectors: LaneVectors,
+    dense: RefCell<DenseWork>,
+    kernels: Kernels,
+}
+
+/// Outcome of one vectorised attempt, per lane.
+struct Trials<const L: usize> {
+    err: [f64; L],
+    finite: [bool; L],
+}
+
+/// The `dim`-row blocks of the stages named by a row's indices.
+#[inline(always)]
+fn stage_rows<'a, const L: usize, const N: usize>(
+    k: &'a [[f64; L]],
+    j: &[usize; N],
+    dim: usize,
+) -> [&'a [[f64; L]]; N] {
+    let mut ks: [&[[f64; L]]; N] = [&[]; N];
+    for m in 0..N {
+        ks[m] = &k[j[m] * dim..(j[m] + 1) * dim];
+    }
+    ks
+}
+
+/// `Σ_m a_m·k_{j_m}` at component `i` for every lane, summed in the row's order (the order of
+/// the scalar integrator's sums).
+#[inline(always)]
+fn lane_sum<const L: usize, const N: usize>(
+    ks: &[&[[f64; L]]; N],
+    a: &[f64; N],
+    i: usize,
+) -> [f64; L] {
+    let mut s = [0.0; L];
+    let k0 = &ks[0][i];
+    for l in 0..L {
+        s[l] = a[0] * k0[l];
+    }
+    for m in 1..N {
+        let km = &ks[m][i];
+        for l in 0..L {
+            s[l] += a[m] * km[l];
+        }
+    }
+    s
+}
+
+/// One stage: `ytmp = y + h·Σ a_sj k_j` (per-lane `h`), then `f` at `t + c_s·h` into stage `s`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn eval_stage<M: LaneModel<L> + ?Sized, const L: usize, const N: usize>(
+    model: &M,
+    t: &[f64; L],
+    h: &[f64; L],
+    y: &[[f64; L]],
+    k: &mut [[f64; L]],
+    ytmp: &mut [[f64; L]],
+    dim: usize,
+    s: usize,
+    row: &Row<N>,
+) {
+    let (done, rest) = k.split_at_mut(s * dim);
+    let ks = stage_rows(done, &row.j, dim);
+    for (i, (o, yi)) in ytmp[..dim].iter_mut().zip(&y[..dim]).enumerate() {
+        let sum = lane_sum(&ks, &row.a, i);
+        let mut r = [0.0; L];
+        for l in 0..L {
+            r[l] = yi[l] + h[l] * sum[l];
+        }
+        *o = r;
+    }
+    let mut ts = [0.0; L];
+    for l in 0..L {
+        ts[l] = t[l] + C[s] * h[l];
+    }
+    model.rhs_lanes(&ts, &ytmp[..dim], &mut rest[..dim]);
+}
+
+/// The continuous extension of one lane's accepted step, borrowing the integrator's buffers;
+/// its extra stages are built on first evaluation.
+struct LaneDense<'a, M: ?Sized, const L: usize> {
+    model: &'a M,
+    lane: usize,
+    dim: usize,
+    t0: f64,
+    t1: f64,
+    h: f64,
+    y0: &'a [[f64; L]],
+    y1: &'a [[f64; L]],
+    k: &'a [[f64; L]],
+    work: &'a RefCell<DenseWork>,
+}
+
+impl<M: LaneModel<L> + ?Sized, const L: usize> LaneDense<'_, M, L> {
+    /// Stage `j` of this lane at component `i` (`j ≥ 13`: the dense-output stages).
+    #[inline(always)]
+    fn stage(&self, extra: &[f64], j: usize, i: usize) -> f64 {
+        if j < K_MAIN {
+            self.k[j * self.dim + i][self.lane]
+        } else {
+            extra[(j - K_MAIN) * self.dim + i]
+        }
+    }
+
+    /// `Σ_m a_m·k_{j_m}` at component `i`, in the row's order.
+    #[inline(always)]
+    fn sum<const N: usize>(&self, extra: &[f64], row: &Row<N>, i: usize) -> f64 {
+        let mut s = row.a[0] * self.stage(extra, row.j[0], i);
+        for m in 1..N {
+            s += row.a[m] * self.stage(extra, row.j[m], i);
+        }
+        s
+    }
+
+    /// The three extra stages and the interpolant's coefficients (the scalar `build`).
+    fn build(&self, w: &mut DenseWork) {
+        let (dim, l, h, t0) = (self.dim, self.lane, self.h, self.t0);
+        let DenseWork {
+            extra, cont, ytmp, ..
+        } = w;
+        for (s, row) in [(13, &R13), (14, &R14), (15, &R15)] {
+            for (i, yt) in ytmp[..dim].iter_mut().enumerate() {
+                *yt = self.y0[i][l] + h * self.sum(extra, row, i);
+            }
+            let e = &mut extra[(s - K_MAIN) * dim..(s - K_MAIN + 1) * dim];
+            self.model.rhs_lane(l, t0 + C[s] * h, &ytmp[..dim], e);
+        }
+        for (r, rd) in RD.iter().enumerate() {
+            for i in 0..dim {
+                cont[r * dim + i] = h * self.sum(extra, rd, i);
+            }
+        }
+        w.evals += 3;
+        w.ready = true;
+    }
+}
+
+impl<M: LaneModel<L> + ?Sized, const L: usize> DenseOutput for LaneDense<'_, M, L> {
+    fn t_start(&self) -> f64 {
+        self.t0
+    }
+    fn t_end(&self) -> f64 {
+        self.t1
+    }
+    /// Hairer's `contd8` per component, as the scalar integrator; writes the first
+    /// `min(dim, y.len())` components.
+    fn eval(&self, t: f64, y: &mut [f64]) {
+        let mut w = self.work.borrow_mut();
+        if !w.ready {
+            self.build(&mut w);
+        }
+        let (dim, l, h) = (self.dim, self.lane, self.h);
+        let s = (t - self.t0) / h;
+        let s1 = 1.0 - s;
+        let c = &w.cont[..4 * dim];
+        for (i, out) in y.iter_mut().take(dim).enumerate() {
+            let (y0, y1) = (self.y0[i][l], self.y1[i][l]);
+            let (k0, kf) = (self.k[i][l], self.k[K_FSAL * dim + i][l]);
+            let r2 = y1 - y0;
+            let r3 = h * k0 - r2;
+            let r4 = r2 - h * kf - r3;
+            let conpar = c[i] + s * (c[dim + i] + s1 * (c[2 * dim + i] + s * c[3 * dim + i]));
+            *out = y0 + s * (r2 + s1 * (r3 + s * (r4 + s1 * conpar)));
+        }
+    }
+}
+
+impl<const L: usize> Dop853Lanes<L> {
+    /// An integrator for `L` lanes of `dim` components, with the rtol, atol, h_max, h_init and
+    /// max_steps of `settings` (as `Dop853`; the method and event fields are not used). All
+    /// lanes start idle at `t = 0`, `y = 0`, `err_dim = dim`; call
+    /// [`Dop853Lanes::reset_lane`] before setting a target.
+    pub fn new(settings: &Settings, dim: usize) -> Self {
+        Dop853Lanes {
+            dim,
+            rtol: settings.rtol,
+            atol: settings.atol,
+            h_max: if settings.h_max > 0.0 {
+                settings.h_max
+            } else {
+                f64::INFINITY
+            },
+            h_init: settings.h_init,
+            max_steps: settings.max_steps,
+            lanes: [LaneControl::new(dim); L],
+            y: vec![[0.0; L]; dim],
+            y_new: vec![[0.0; L]; dim],
+            ytmp: vec![[0.0; L]; dim],
+            k: vec![[0.0; L]; K_MAIN * dim],
+            vectors: LaneVectors {
+                y: vec![0.0; dim],
+                f0: vec![0.0; dim],
+                f1: vec![0.0; dim],
+                ytmp: vec![0.0; dim],
+            },
+            dense: RefCell::new(DenseWork {
+                ready: false,
+                extra: vec![0.0; 3 * dim],
+                cont: vec![0.0; 4 * dim],
+                ytmp: vec![0.0; dim],
+                evals: 0,
+            }),
+            kernels: Kernels::widest(),
+        }
+    }
+
+    /// Components per lane.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Restart lane `lane` from `(t0, y0)` as `Stepper::reset`: counters cleared, step proposal
+    /// and PI memory forgotten. Its error norm, first-step norms and finiteness checks use only
+    /// the first `err_dim` components (clamped to `1..=dim`). The lane becomes idle.
+    ///
+    /// # Panics
+    /// If `lane >= L` or `y0.len() != dim` (as `Stepper::reset`).
+    pub fn reset_lane(&mut self, lane: usize, t0: f64, y0: &[f64], err_dim: usize) {
+        assert_eq!(
+            y0.len(),
+            self.dim,
+            "reset_lane: state of the wrong dimension"
+        );
+        let mut c = LaneControl::new(err_dim.clamp(self.dim.min(1), self.dim));
+        c.t = t0;
+        self.lanes[lane] = c;
+        for (row, &v) in self.y.iter_mut().zip(y0) {
+            row[lane] = v;
+        }
+    }
+
+    /// Request: advance `lane` to exactly `t_end` (one `Stepper::advance_to` call, with its own
+    /// `max_steps` budget). Replaces any request the lane still had.
+    pub fn set_target(&mut self, lane: usize, t_end: f64) {
+        let c = &mut self.lanes[lane];
+        c.target = t_end;
+        c.request = Request::Pending;
+        c.steps = 0;
+        c.nonfinite_trials = 0;
+    }
+
+    /// Current time of `lane`.
+    pub fn t(&self, lane: usize) -> f64 {
+        self.lanes[lane].t
+    }
+
+    /// Current state of `lane` into `out` (its first `min(dim, out.len())` components).
+    pub fn y_into(&self, lane: usize, out: &mut [f64]) {
+        for (o, row) in out.iter_mut().zip(&self.y) {
+            *o = row[lane];
+        }
+    }
+
+    /// Component `i` of the state of `lane`.
+    pub fn y_at(&self, lane: usize, i: usize) -> f64 {
+        self.y[i][lane]
+    }
+
+    /// Counters of `lane` since its last reset.
+    pub fn stats(&self, lane: usize) -> Stats {
+        self.lanes[lane].stats
+    }
+
+    /// Whether `lane` has a request that has not stopped yet.
+    pub fn is_active(&self, lane: usize) -> bool {
+        self.lanes[lane].request != Request::Idle
+    }
+
+    /// The whole state of `lane` into `into` (resized to `dim` if needed): time, state, `k_0`,
+    /// step proposal, PI memory, counters, `err_dim`, and the request it is in (if any, with
+    /// the steps it has spent), so that [`Dop853Lanes::restore_lane`] continues exactly as if
+    /// the lane had never been parked.
+    pub fn save_lane(&self, lane: usize, into: &mut LaneSnapshot) {
+        into.control = self.lanes[lane];
+        into.y.resize(self.dim, 0.0);
+        into.k0.resize(self.dim, 0.0);
+        for i in 0..self.dim {
+            into.y[i] = self.y[i][lane];
+            into.k0[i] = self.k[i][lane];
+        }
+    }
+
+    /// Put a saved lane state into `lane` (any lane of an integrator of the same `dim`).
+    ///
+    /// # Panics
+    /// If `from` was saved from an integrator of another dimension.
+    pub fn restore_lane(&mut self, lane: usize, from: &LaneSnapshot) {
+        assert_eq!(
+            from.dim(),
+            self.dim,
+            "restore_lane: snapshot of the wrong dimension"
+        );
+        self.lanes[lane] = from.control;
+        for i in 0..self.dim {
+            self.y[i][lane] = from.y[i];
+            self.k[i][lane] = from.k0[i];
+        }
+    }
+
+    /// Choose the compiled copy of the step loop; returns the one now in use (the next narrower
+    /// one if the CPU lacks the requested features). All give the same numbers bit for bit.
+    pub fn set_kernels(&mut self, k: Kernels) -> Kernels {
+        self.kernels = k.usable();
+        self.kernels
+    }
+
+    /// Advance every lane with a request until at least one of them stops (reached its target,
+    /// or failed); returns `Some(reason)` for each lane that stopped in this call (they become
+    /// idle) and `None` for the others. Lanes whose request stops at once (`t_end == t`,
+    /// `t_end < t`, non-finite `t_end` or start state) are returned without any lane stepping.
+    /// With no request at all, returns at once.
+    ///
+    /// `observer(lane, dense)` is called after each accepted step of each lane (lanes in index
+    /// order), as `Stepper::advance_to`'s observer; evaluating `dense` builds that lane's dense
+    /// output (3 right-hand sides, counted in its stats).
+    pub fn run<M: LaneModel<L> + ?Sized>(
+        &mut self,
+        model: &M,
+        observer: &mut dyn FnMut(usize, &dyn DenseOutput),
+    ) -> [Option<StopReason>; L] {
+        #[cfg(target_arch = "x86_64")]
+        match self.kernels {
+            // SAFETY: `kernels` is only ever set through `Kernels::usable`, which checks that
+            // the running CPU has the copy's features.
+            Kernels::Avx512 => return unsafe { self.run_avx512(model, observer) },
+            // SAFETY: as above.
+            Kernels::Avx2 => return unsafe { self.run_avx2(model, observer) },
+            Kernels::Baseline => {}
+        }
+        self.run_body(model, observer)
+    }
+
+    /// [`Dop853Lanes::run_body`] compiled for AVX2 + FMA (the same operations, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn run_avx2<M: LaneModel<L> + ?Sized>(
+        &mut self,
+        model: &M,
+        observer: &mut dyn FnMut(usize, &dyn DenseOutput),
+    ) -> [Option<StopReason>; L] {
+        self.run_body(model, observer)
+    }
+
+    /// [`Dop853Lanes::run_body`] compiled for AVX-512 (the same operations, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn run_avx512<M: LaneModel<L> + ?Sized>(
+        &mut self,
+        model: &M,
+        observer: &mut dyn FnMut(usize, &dyn DenseOutput),
+    ) -> [Option<StopReason>; L] {
+        self.run_body(model, observer)
+    }
+
+    /// The body of [`Dop853Lanes::run`], inlined into each compiled copy: the scalar
+    /// `Dop853::advance` per lane, with the attempt vectorised across lanes.
+    #[inline(always)]
+    fn run_body<M: LaneModel<L> + ?Sized>(
+        &mut self,
+        model: &M,
+        observer: &mut dyn FnMut(usize, &dyn DenseOutput),
+    ) -> [Option<StopReason>; L] {
+        let mut out = [None; L];
+        // The checks and the start of each new request, as at the top of `advance`.
+        let mut stopped = false;
+        for (l, o) in out.iter_mut().enumerate() {
+            if self.lanes[l].request != Request::Pending {
+                continue;
+            }
+            if let Some(r) = self.begin_request(model, l) {
+                self.lanes[l].request = Request::Idle;
+                *o = Some(r);
+                stopped = true;
+            }
+        }
+        if stopped {
+            return out;
+        }
+
+        let dim = self.dim;
+        loop {
+            // Per lane: budget, step choice (landing on the target), too-small test.
+            let mut h = [0.0; L];
+            let mut t_new = [0.0; L];
+            let mut clipped = [false; L];
+            let mut stepping = [false; L];
+            for l in 0..L {
+                let c = &mut self.lanes[l];
+                t_new[l] = c.t;
+                if c.request != Request::Running {
+                    continue;
+                }
+                if c.steps >= self.max_steps {
+                    c.request = Request::Idle;
+                    out[l] = Some(StopReason::MaxSteps);
+                    stopped = true;
+                    continue;
+                }
+                let remaining = c.target - c.t;
+                let hp = c.h_prop.min(self.h_max);
+                let (hl, tn, cl) = if c.t + LAND_STRETCH * hp >= c.target
+                    && remaining <= self.h_max * (1.0 + 1e-9)
+                {
+                    (remaining, c.target, true)
+                } else {
+                    (hp, c.t + hp, false)
+                };
+                if !cl && (0.1 * hl <= UROUND * c.t.abs() || hl <= 0.0) {
+                    c.request = Request::Idle;
+                    out[l] = Some(StopReason::StepTooSmall);
+                    stopped = true;
+                    continue;
+                }
+                c.steps += 1;
+                (h[l], t_new[l], clipped[l], stepping[l]) = (hl, tn, cl, true);
+            }
+            if !stepping.iter().any(|&s| s) {
+                return out;
+            }
+
+            let trials = self.attempt(model, &h, &t_new);
+
+            let Dop853Lanes {
+                lanes,
+                y,
+                y_new,
+                k,
+                dense,
+                h_max,
+                ..
+            } = &mut *self;
+            for l in 0..L {
+                if !stepping[l] {
+                    continue;
+                }
+                let c = &mut lanes[l];
+                let hl = h[l];
+                c.stats.rhs_evals += (STAGES - 1) as u64;
+                if !trials.finite[l] {
+                    c.stats.rejected += 1;
+                    c.nonfinite_trials += 1;
+                    if c.nonfinite_trials > MAX_NONFINITE_TRIALS {
+                        c.request = Request::Idle;
+                        out[l] = Some(StopReason::NonFinite);
+                        stopped = true;
+                        continue;
+                    }
+                    c.h_prop = 0.25 * hl;
+                    c.rejected_last = true;
+                    continue;
+                }
+                c.nonfinite_trials = 0;
+                let err = trials.err[l];
+                let fac_err = err.powf(EXPO);
+                if err > 1.0 {
+                    c.stats.rejected += 1;
+                    c.h_prop = hl / (1.0 / FAC_MIN).min(fac_err / SAFETY);
+                    c.rejected_last = true;
+                    continue;
+                }
+
+                // Accepted: the FSAL stage (already evaluated for every lane) must be finite.
+                c.stats.rhs_evals += 1;
+                let fsal = &k[K_FSAL * dim..K_FSAL * dim + c.err_dim];
+                if !fsal.iter().all(|row| row[l].is_finite()) {
+                    c.request = Request::Idle;
+                    out[l] = Some(StopReason::NonFinite);
+                    stopped = true;
+                    continue;
+                }
+                let (h_next, err_old) = if clipped[l] && hl < c.h_prop {
+                    // A landing step keeps the previous proposal and the PI memory (see
+                    // `Dop853::advance`).
+                    let fac = (fac_err / c.err_old.powf(BETA) / SAFETY)
+                        .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                    ((hl / fac).min(*h_max).max(c.h_prop), c.err_old)
+                } else {
+                    let fac = (fac_err / c.err_old.powf(BETA) / SAFETY)
+                        .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                    let mut h_next = (hl / fac).min(*h_max);
+                    if c.rejected_last {
+                        h_next = h_next.min(hl);
+                    }
+                    (h_next, err.max(ERR_OLD_MIN))
+                };
+                c.h_prop = h_next;
+                c.err_old = err_old;
+                c.rejected_last = false;
+                c.stats.accepted += 1;
+
+                dense.get_mut().ready = false;
+                {
+                    let view = LaneDense {
+                        model,
+                        lane: l,
+                        dim,
+                        t0: c.t,
+                        t1: t_new[l],
+                        h: hl,
+                        y0: &y[..],
+                        y1: &y_new[..],
+                        k: &k[..],
+                        work: &*dense,
+                    };
+                    observer(l, &view);
+                }
+                let dw = dense.get_mut();
+                c.stats.rhs_evals += dw.evals;
+                dw.evals = 0;
+
+                for i in 0..dim {
+                    y[i][l] = y_new[i][l];
+                    k[i][l] = k[K_FSAL * dim + i][l];
+                }
+                c.t = t_new[l];
+                if clipped[l] {
+                    c.request = Request::Idle;
+                    out[l] = Some(StopReason::Reached);
+                    stopped = true;
+                }
+            }
+            if stopped {
+                return out;
+            }
+        }
+    }
+
+    /// The top of `Dop853::advance` for lane `l`: the target checks, the start (`k_0`) and the
+    /// first step. `Some(reason)` if the request stops here; else the lane is running.
+    fn begin_request<M: LaneModel<L> + ?Sized>(
+        &mut self,
+        model: &M,
+        l: usize,
+    ) -> Option<StopReason> {
+        let (t, t_end) = (self.lanes[l].t, self.lanes[l].target);
+        if !t_end.is_finite() {
+            return Some(StopReason::NonFinite);
+        }
+        if t_end == t {
+            return Some(StopReason::Reached);
+        }
+        if t_end < t {
+            return Some(StopReason::StepTooSmall);
+        }
+        if !self.lanes[l].started && !self.start_lane(model, l) {
+            return Some(StopReason::NonFinite);
+        }
+        if self.lanes[l].h_prop <= 0.0 {
+            self.lanes[l].h_prop = if self.h_init > 0.0 {
+                self.h_init.min(self.h_max)
+            } else {
+                self.initial_step(model, l)
+            };
+        }
+        let c = &mut self.lanes[l];
+        c.request = Request::Running;
+        c.steps = 0;
+        c.nonfinite_trials = 0;
+        None
+    }
+
+    /// `k_0 = f(t, y)` of lane `l`; `false` if the state or `f` is not finite.
+    fn start_lane<M: LaneModel<L> + ?Sized>(&mut self, model: &M, l: usize) -> bool {
+        let dim = self.dim;
+        let v = &mut self.vectors;
+        for (yi, row) in v.y.iter_mut().zip(&self.y) {
+            *yi = row[l];
+        }
+        let c = &mut self.lanes[l];
+        model.rhs_lane(l, c.t, &v.y, &mut v.f0);
+        c.stats.rhs_evals += 1;
+        for (row, &f) in self.k[..dim].iter_mut().zip(&v.f0) {
+            row[l] = f;
+        }
+        let ed = c.err_dim;
+        if !v.y[..ed].iter().chain(&v.f0[..ed]).all(|x| x.is_finite()) {
+            return false;
+        }
+        c.started = true;
+        true
+    }
+
+    /// Hairer's initial step for lane `l` (the scalar `Dop853::initial_step`, norms over the
+    /// first `err_dim` components).
+    fn initial_step<M: LaneModel<L> + ?Sized>(&mut self, model: &M, l: usize) -> f64 {
+        let (atol, rtol, h_max) = (self.atol, self.rtol, self.h_max);
+        let v = &mut self.vectors;
+        for (yi, row) in v.y.iter_mut().zip(&self.y) {
+            *yi = row[l];
+        }
+        for (fi, row) in v.f0.iter_mut().zip(&self.k) {
+            *fi = row[l];
+        }
+        let c = &mut self.lanes[l];
+        let ed = c.err_dim;
+        let mut dnf = 0.0;
+        let mut dny = 0.0;
+        for (&yi, &fi) in v.y[..ed].iter().zip(&v.f0[..ed]) {
+            let sk = atol + rtol * yi.abs();
+            dnf += (fi / sk).powi(2);
+            dny += (yi / sk).powi(2);
+        }
+        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+            1e-6
+        } else {
+            (dny / dnf).sqrt() * 0.01
+        };
+        h = h.min(h_max);
+        for ((yt, &yi), &fi) in v.ytmp.iter_mut().zip(&v.y).zip(&v.f0) {
+            *yt = yi + h * fi;
+        }
+        model.rhs_lane(l, c.t + h, &v.ytmp, &mut v.f1);
+        c.stats.rhs_evals += 1;
+        let mut der2 = 0.0;
+        for i in 0..ed {
+            let sk = atol + rtol * v.y[i].abs();
+            der2 += ((v.f1[i] - v.f0[i]) / sk).powi(2);
+        }
+        let der2 = der2.sqrt() / h;
+        let der12 = der2.max(dnf.sqrt());
+        let h1 = if der12.is_finite() && der12 > 1e-15 {
+            (0.01 / der12).powf(1.0 / 8.0)
+        } else {
+            (h * 1e-3).max(1e-6)
+        };
+        let h = (100.0 * h).min(h1).min(h_max);
+        if h.is_finite() && h > 0.0 {
+            h
+        } else {
+            1e-6_f64.min(h_max)
+        }
+    }
+
+    /// One step of per-lane size `h` from every lane's `(t, y)`: stages 1..11, `y_new`, the
+    /// error estimate, and the FSAL stage `f(t_new, y_new)` into stage 12.
+    #[inline(always)]
+    fn attempt<M: LaneModel<L> + ?Sized>(
+        &mut self,
+        model: &M,
+        h: &[f64; L],
+        t_new: &[f64; L],
+    ) -> Trials<L> {
+        let dim = self.dim;
+        let mut t = [0.0; L];
+        let mut ed = [0usize; L];
+        for l in 0..L {
+            t[l] = self.lanes[l].t;
+            ed[l] = self.lanes[l].err_dim;
+        }
+        let (y, k, yt) = (&self.y[..], &mut self.k[..], &mut self.ytmp[..]);
+        eval_stage(model, &t, h, y, k, yt, dim, 1, &R1);
+        eval_stage(model, &t, h, y, k, yt, dim, 2, &R2);
+        eval_stage(model, &t, h, y, k, yt, dim, 3, &R3);
+        eval_stage(model, &t, h, y, k, yt, dim, 4, &R4);
+        eval_stage(model, &t, h, y, k, yt, dim, 5, &R5);
+        eval_stage(model, &t, h, y, k, yt, dim, 6, &R6);
+        eval_stage(model, &t, h, y, k, yt, dim, 7, &R7);
+        eval_stage(model, &t, h, y, k, yt, dim, 8, &R8);
+        eval_stage(model, &t, h, y, k, yt, dim, 9, &R9);
+        eval_stage(model, &t, h, y, k, yt, dim, 10, &R10);
+        eval_stage(model, &t, h, y, k, yt, dim, 11, &R11);
+
+        // The update, both estimators and the sums of squares in one pass; per lane the sums
+        // run in component order, as in the scalar integrator. Components past a lane's
+        // `err_dim` add an exact +0.0 (selected, so a NaN there stays out).
+        let (atol, rtol) = (self.atol, self.rtol);
+        let kb = stage_rows(k, &RB.j, dim);
+        let ke = stage_rows(k, &RE5.j, dim);
+        let kh = stage_rows(k, &RBHH.j, dim);
+        let mut e5sq = [0.0; L];
+        let mut e3sq = [0.0; L];
+        let mut finite = [true; L];
+        for (i, (y1r, y0)) in self.y_new[..dim].iter_mut().zip(&y[..dim]).enumerate() {
+            let sb = lane_sum(&kb, &RB.a, i);
+            let s5 = lane_sum(&ke, &RE5.a, i);
+            let mut e3 = sb;
+            for (&a, km) in RBHH.a.iter().zip(&kh) {
+                let km = &km[i];
+                for l in 0..L {
+                    e3[l] -= a * km[l];
+                }
+            }
+            let mut y1 = [0.0; L];
+            for l in 0..L {
+                y1[l] = y0[l] + h[l] * sb[l];
+                let sc = (atol + rtol * y0[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
+                let r5 = s5[l] / sc;
+                let r3 = e3[l] / sc;
+                let used = i < ed[l];
+                e5sq[l] += if used { r5 * r5 } else { 0.0 };
+                e3sq[l] += if used { r3 * r3 } else { 0.0 };
+                finite[l] &= !used || y1[l].is_finite();
+            }
+            *y1r = y1;
+        }
+        model.rhs_lanes(
+            t_new,
+            &self.y_new[..dim],
+            &mut k[K_FSAL * dim..K_MAIN * dim],
+        );
+
+        let mut err = [0.0; L];
+        for l in 0..L {
+            let deno = e5sq[l] + 0.01 * e3sq[l];
+            let deno = if deno > 0.0 { deno } else { 1.0 };
+            err[l] = h[l].abs() * e5sq[l] * (1.0 / (ed[l].max(1) as f64 * deno)).sqrt();
+            finite[l] = finite[l] && err[l].is_finite();
+        }
+        Trials { err, finite }
+    }
+}
