@@ -577,7 +577,12 @@ impl Analyzer {
             rel: self.rel,
             abs: self.abs,
         };
-        post.blocks_agree(&self.previous, &self.current, &mut self.joint, periodic_only)
+        post.blocks_agree(
+            &self.previous,
+            &self.current,
+            &mut self.joint,
+            periodic_only,
+        )
     }
 
     /// The label from the evidence (rule in the module doc).

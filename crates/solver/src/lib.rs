@@ -1,4 +1,5 @@
 //! Numerical core of gearsweep.
+pub mod batch;
 pub mod classify;
 pub mod contact;
 pub mod integrate;
