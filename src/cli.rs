@@ -75,6 +75,10 @@ pub struct RunArgs {
     /// No progress bar or log lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Experimental: analyse 8 points at a time, one per SIMD lane. The same results bit for
+    /// bit, but slower than the default today (docs/performance.md).
+    #[arg(long)]
+    pub lanes: bool,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {

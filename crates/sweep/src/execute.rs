@@ -52,6 +52,10 @@ pub struct RunOptions {
     /// Stop after computing this many chains in this invocation (then as if interrupted):
     /// splits a long sweep into sessions, and lets tests interrupt at a known point.
     pub max_chains: Option<usize>,
+    /// Analyse the points in SIMD-lane batches ([`gearsweep_solver::batch`]) where the settings
+    /// allow it: the same rows bit for bit, but today slower than one point at a time on this
+    /// model (`docs/performance.md`, "Batching points across SIMD lanes"), so off by default.
+    pub lanes: bool,
 }
 
 /// Run a spec to its output files.
@@ -63,7 +67,7 @@ pub fn run(spec: &SpecSource, opts: &RunOptions) -> Result<RunSummary, SweepErro
 /// Run a checked plan.
 pub fn run_plan(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, SweepError> {
     let describe = format!("{:?}", plan.analysis);
-    run_with(plan, opts, &describe, || AnalyzerSolver::new(plan))
+    run_with(plan, opts, &describe, true, || AnalyzerSolver::new(plan))
 }
 
 /// The part file of chain `c` for dataset `set` (`regimes` or `poincare`).
@@ -178,10 +182,13 @@ fn check_fingerprint(
 
 /// The engine behind [`run_plan`], generic over the point solver so the plumbing can be tested
 /// with a cheap stand-in.
+/// `lanes`: whether the batched analysis may replace `make_solver`'s solvers (only for the real
+/// analysis; see [`use_lanes`]).
 pub(crate) fn run_with<S, F>(
     plan: &Plan,
     opts: &RunOptions,
     analysis_text: &str,
+    lanes: bool,
     make_solver: F,
 ) -> Result<RunSummary, SweepError>
 where
@@ -325,36 +332,57 @@ where
         builder = builder.num_threads(t);
     }
     let pool = builder.build()?;
-    pool.install(|| {
-        todo.par_iter()
-            .try_for_each_init(&make_solver, |solver, &c| {
-                if cancel.load(Ordering::Relaxed) || begun.fetch_add(1, Ordering::Relaxed) >= budget
-                {
-                    return Ok(());
-                }
-                // (The folder is made again in case a finishing run of another shard found it
-                // empty and removed it.)
-                fs::create_dir_all(&parts).map_err(|e| SweepError::io(&parts, e))?;
-                let sink = ChainSink {
-                    layout: &layout,
-                    poincare: AtomicParquet::create(
-                        &part_path(&parts, c, "poincare"),
-                        layout.poincare_schema(),
-                        part_props.clone(),
-                    )?,
-                    regimes: AtomicParquet::create(
-                        &part_path(&parts, c, "regimes"),
-                        layout.regimes_schema(),
-                        part_props.clone(),
-                    )?,
-                };
-                if !run_chain(plan, c, solver, cancel, &progress, sink)? {
-                    return Ok(());
-                }
-                computed.fetch_add(1, Ordering::Relaxed);
-                Ok::<(), SweepError>(())
-            })
-    })?;
+    let open = |c: usize| -> Result<ChainRun, SweepError> {
+        // (The folder is made again in case a finishing run of another shard found it empty
+        // and removed it.)
+        fs::create_dir_all(&parts).map_err(|e| SweepError::io(&parts, e))?;
+        let sink = ChainSink {
+            layout: &layout,
+            poincare: AtomicParquet::create(
+                &part_path(&parts, c, "poincare"),
+                layout.poincare_schema(),
+                part_props.clone(),
+            )?,
+            regimes: AtomicParquet::create(
+                &part_path(&parts, c, "regimes"),
+                layout.regimes_schema(),
+                part_props.clone(),
+            )?,
+        };
+        Ok(ChainRun::new(plan, c, sink))
+    };
+    if lanes && use_lanes(plan, opts) {
+        let queue = crate::lanes::Queue {
+            plan,
+            todo: &todo,
+            next: AtomicUsize::new(0),
+            cancel,
+            begun: &begun,
+            budget,
+            computed: &computed,
+            progress: &progress,
+            open: &open,
+        };
+        for outcome in pool.broadcast(|_| crate::lanes::work(&queue)) {
+            outcome?;
+        }
+    } else {
+        pool.install(|| {
+            todo.par_iter()
+                .try_for_each_init(&make_solver, |solver, &c| {
+                    if cancel.load(Ordering::Relaxed)
+                        || begun.fetch_add(1, Ordering::Relaxed) >= budget
+                    {
+                        return Ok(());
+                    }
+                    if !run_chain(open(c)?, solver, cancel, &progress)? {
+                        return Ok(());
+                    }
+                    computed.fetch_add(1, Ordering::Relaxed);
+                    Ok::<(), SweepError>(())
+                })
+        })?;
+    }
     progress.finish();
 
     let computed = computed.into_inner();
@@ -424,6 +452,12 @@ where
     Ok(s)
 }
 
+/// Whether a run takes the batched analysis ([`gearsweep_solver::batch`]): asked for, and its
+/// settings allow it (points the batch cannot take are still analysed one by one inside it).
+fn use_lanes(plan: &Plan, opts: &RunOptions) -> bool {
+    opts.lanes && gearsweep_solver::batch::batchable(&plan.analysis, &plan.integrator)
+}
+
 /// Remove temporaries a killed run left in `parts` (only when no other process writes there).
 fn remove_stale_tmp(parts: &Path) {
     let Ok(entries) = fs::read_dir(parts) else {
@@ -454,7 +488,7 @@ fn usable_final_state(r: &PointReport, dim: usize) -> Option<Vec<f64>> {
 
 /// The two part files of one chain, written point by point as the chain runs (so memory does
 /// not grow with the chain's length).
-struct ChainSink<'a> {
+pub(crate) struct ChainSink<'a> {
     layout: &'a Layout,
     regimes: AtomicParquet,
     poincare: AtomicParquet,
@@ -475,61 +509,149 @@ impl ChainSink<'_> {
     }
 }
 
-/// Compute one chain into its part files; `false` when cancelled part-way (the unfinished
-/// files are dropped, and the chain is redone on resume).
-fn run_chain<S: PointSolver>(
-    plan: &Plan,
-    c: usize,
-    solver: &mut S,
-    cancel: &AtomicBool,
-    progress: &Progress,
-    mut sink: ChainSink,
-) -> Result<bool, SweepError> {
-    let mut carry: Option<Vec<f64>> = None;
-    for task in plan.tasks(c) {
-        if cancel.load(Ordering::Relaxed) {
-            return Ok(false);
+/// One chain in progress: its points in order, the state handed from point to point, and its
+/// part files. The scalar path ([`run_chain`]) and the batched one ([`crate::lanes`]) both
+/// walk a chain with it, so they write the same rows.
+pub(crate) struct ChainRun<'a> {
+    plan: &'a Plan,
+    tasks: Vec<plan::Task>,
+    pos: usize,
+    carry: Option<Vec<f64>>,
+    /// The point handed out and not yet recorded, with its note.
+    pending: Option<Pending>,
+    sink: ChainSink<'a>,
+}
+
+/// A point handed out by [`ChainRun::next_point`].
+struct Pending {
+    note: Option<String>,
+    params: Option<BevelParams>,
+    y0: Vec<f64>,
+}
+
+impl<'a> ChainRun<'a> {
+    pub(crate) fn new(plan: &'a Plan, c: usize, sink: ChainSink<'a>) -> Self {
+        ChainRun {
+            plan,
+            tasks: plan.tasks(c),
+            pos: 0,
+            carry: None,
+            pending: None,
+            sink,
         }
-        let mut note = None;
-        let y0 = match (task.continued, carry.take()) {
-            (true, Some(y)) => y,
-            (true, None) => {
-                note = Some(
-                    "restarted from the initial state: the previous point left no usable state"
-                        .to_string(),
-                );
-                plan.start_state(task.point, task.branch)
+    }
+
+    /// The next point to solve (its parameters and start state), writing the rows of points
+    /// whose parameters are invalid on the way; `None` when the chain is done.
+    pub(crate) fn next_point(
+        &mut self,
+        progress: &Progress,
+    ) -> Result<Option<(BevelParams, Vec<f64>)>, SweepError> {
+        while let Some(&task) = self.tasks.get(self.pos) {
+            let mut note = None;
+            let y0 = match (task.continued, self.carry.take()) {
+                (true, Some(y)) => y,
+                (true, None) => {
+                    note = Some(
+                        "restarted from the initial state: the previous point left no usable state"
+                            .to_string(),
+                    );
+                    self.plan.start_state(task.point, task.branch)
+                }
+                (false, _) => self.plan.start_state(task.point, task.branch),
+            };
+            match self.plan.params_at(task.point) {
+                Err(e) => {
+                    self.pending = Some(Pending {
+                        note,
+                        params: None,
+                        y0,
+                    });
+                    self.record(Status::InvalidParams, None, Some(e.to_string()), progress)?;
+                }
+                Ok(params) => {
+                    self.pending = Some(Pending {
+                        note,
+                        params: Some(params.clone()),
+                        y0: y0.clone(),
+                    });
+                    return Ok(Some((params, y0)));
+                }
             }
-            (false, _) => plan.start_state(task.point, task.branch),
-        };
-        let (status, report, why) = match plan.params_at(task.point) {
-            Err(e) => (Status::InvalidParams, None, Some(e.to_string())),
-            Ok(params) => solve_guarded(solver, &params, &y0),
-        };
+        }
+        Ok(None)
+    }
+
+    /// The outcome of the point last handed out by [`ChainRun::next_point`].
+    pub(crate) fn record(
+        &mut self,
+        status: Status,
+        report: Option<PointReport>,
+        why: Option<String>,
+        progress: &Progress,
+    ) -> Result<(), SweepError> {
+        let task = self.tasks[self.pos];
+        let (note, dim) = self
+            .pending
+            .take()
+            .map_or((None, 0), |p| (p.note, p.y0.len()));
         if let Some(r) = &report {
-            carry = usable_final_state(r, y0.len());
+            self.carry = usable_final_state(r, dim);
         }
         let note = match (why, note) {
             (Some(a), Some(b)) => Some(format!("{a}; {b}")),
             (a, b) => a.or(b),
         };
-        sink.push(&PointRecord {
+        self.sink.push(&PointRecord {
             point: task.point as u32,
-            axis_values: plan.axis_values(task.point),
+            axis_values: self.plan.axis_values(task.point),
             branch: task.branch.label(),
             status,
             note,
             report,
         })?;
         progress.inc(1);
+        self.pos += 1;
+        Ok(())
     }
-    sink.commit()?;
+
+    /// The point handed out and not yet recorded (parameters and start state), if any.
+    pub(crate) fn pending_point(&self) -> Option<(BevelParams, Vec<f64>)> {
+        let p = self.pending.as_ref()?;
+        Some((p.params.clone()?, p.y0.clone()))
+    }
+
+    /// All points written: make the part files visible.
+    pub(crate) fn commit(self) -> Result<(), SweepError> {
+        self.sink.commit()
+    }
+}
+
+/// Compute one chain into its part files; `false` when cancelled part-way (the unfinished
+/// files are dropped, and the chain is redone on resume).
+fn run_chain<S: PointSolver>(
+    mut chain: ChainRun,
+    solver: &mut S,
+    cancel: &AtomicBool,
+    progress: &Progress,
+) -> Result<bool, SweepError> {
+    loop {
+        if cancel.load(Ordering::Relaxed) {
+            return Ok(false);
+        }
+        let Some((params, y0)) = chain.next_point(progress)? else {
+            break;
+        };
+        let (status, report, why) = solve_guarded(solver, &params, &y0);
+        chain.record(status, report, why, progress)?;
+    }
+    chain.commit()?;
     Ok(true)
 }
 
 /// The one call into the solver, with its failures turned into statuses: an invalid model is
 /// `invalid-params`, a panic (a solver bug) is `solver-panic` and costs only this point.
-fn solve_guarded<S: PointSolver>(
+pub(crate) fn solve_guarded<S: PointSolver>(
     solver: &mut S,
     params: &BevelParams,
     y0: &[f64],
@@ -846,7 +968,7 @@ mod tests {
             out: Some(out.to_path_buf()),
             ..opts
         };
-        run_with(p, &opts, "fake", || Fake)
+        run_with(p, &opts, "fake", false, || Fake)
     }
 
     fn read_all(path: &Path) -> RecordBatch {

@@ -9,6 +9,7 @@
 //! - [`plot`]: pictures from the output files.
 pub mod error;
 pub mod execute;
+mod lanes;
 pub mod output;
 pub mod plan;
 pub mod plot;

@@ -329,3 +329,72 @@ fn four_shards_merged_equal_the_unsharded_run() {
         let _ = (fs::remove_dir_all(&whole), fs::remove_dir_all(&parts));
     }
 }
+
+/// A map whose points the batch takes and does not take: `kappa2 = 0` and `kappa2 > 0` are two
+/// model structures (one or two stiffness harmonics), so the batch takes one and the other
+/// goes to the scalar analysis inside it; `kappa1 + kappa2 ≥ 1` is invalid (the mesh stiffness
+/// would change sign), an `invalid-params` row.
+const MIXED: &str = r#"# mixed map for the batched path
+[[axis]]
+name = "kappa1"
+values = [0.1, 0.2, 0.3, 0.4, 0.6]
+[[axis]]
+name = "kappa2"
+values = [0.0, 0.2, 0.6]
+[analysis]
+transient_block = 8
+max_transient_periods = 64
+record_periods = 32
+p_max = 8
+lyapunov = true
+lyapunov_settle_periods = 2
+lyapunov_blocks = 3
+lyapunov_block_periods = 4
+lyapunov_extend = 2
+[integrator]
+rtol = 1e-7
+atol = 1e-7
+"#;
+
+/// `RunOptions::lanes` (the batched analysis) writes the same bytes as the default path, for an
+/// independent map with points the batch cannot take and for a continuation.
+#[test]
+fn lanes_write_the_same_bytes_as_one_point_at_a_time() {
+    for (name, text) in [("mixed", MIXED), ("tiny", TINY)] {
+        let p = plan(text);
+        let (a, b) = (tmp(&format!("{name}-scalar")), tmp(&format!("{name}-lanes")));
+        run_plan(
+            &p,
+            &RunOptions {
+                threads: Some(1),
+                ..opts(&a)
+            },
+        )
+        .expect("scalar run");
+        let summary = run_plan(
+            &p,
+            &RunOptions {
+                threads: Some(2),
+                lanes: true,
+                ..opts(&b)
+            },
+        )
+        .expect("batched run");
+        assert_eq!(summary.chains_computed, p.n_chains());
+        for f in ["regimes.parquet", "poincare.parquet"] {
+            assert_eq!(
+                fs::read(a.join(f)).unwrap(),
+                fs::read(b.join(f)).unwrap(),
+                "{name}: {f}"
+            );
+        }
+        if name == "mixed" {
+            let batch = read_all(&a.join("regimes.parquet"));
+            let status: &StringArray = col(&batch, "status");
+            let statuses: Vec<_> = (0..status.len()).map(|i| status.value(i)).collect();
+            assert!(statuses.contains(&"invalid-params"), "{statuses:?}");
+            assert_eq!(statuses.len(), 15);
+        }
+        let _ = (fs::remove_dir_all(&a), fs::remove_dir_all(&b));
+    }
+}
