@@ -1,4 +1,35 @@
-//! Numerical core of gearsweep.
+//! Numerical core of gearsweep: the gear model, its integrators and the analysis that labels an
+//! operating point. No I/O, serde, arrow or rayon: the sweep engine (`gearsweep-sweep`) supplies
+//! those.
+//!
+//! # Brief overview
+//!
+//! - [`model::params::BevelParams`] names every parameter of the paper's model (with presets);
+//!   [`model::bevel::BevelGear`] is the model built from them, a [`model::Model`].
+//! - [`integrate`] holds the integrators behind one [`integrate::Stepper`] trait: DOP853 (the
+//!   default), RK4, BDF; [`section::Strobe`] samples a run once per forcing period.
+//! - [`classify::Analyzer`] runs the whole analysis of one point (transient, record, period,
+//!   Lyapunov exponent, spectrum, contact) and returns a [`report::PointReport`] with its label.
+//!   It owns all its scratch: build one per thread and reuse it.
+//! - [`batch::LaneAnalyzer`] does the same for 8 points at once, one per SIMD lane, with the same
+//!   numbers.
+//!
+//! ```
+//! use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+//! use gearsweep_solver::integrate::Settings;
+//! use gearsweep_solver::model::{bevel::BevelGear, params::BevelParams, Model};
+//! use gearsweep_solver::report::Regime;
+//!
+//! let mut params = BevelParams::paper();
+//! params.omega_h = 1.5;
+//! let gear = BevelGear::new(&params).unwrap();
+//! let settings = AnalysisSettings::default();
+//! let integration = Settings { rtol: 1e-8, atol: 1e-8, ..Settings::default() };
+//! let mut analyzer = Analyzer::new(&settings, &integration, gear.dim(), gear.n_events()).unwrap();
+//! let report = analyzer.analyze(&gear, &[0.0; 14]);
+//! // The paper's section 4: period-1 motion at ω_h = 1.5.
+//! assert_eq!((report.regime, report.period), (Regime::Periodic, Some(1)));
+//! ```
 pub mod batch;
 pub mod classify;
 pub mod contact;

@@ -1,12 +1,40 @@
 //! Sweep engine of gearsweep: specs, plans, parallel execution, Parquet output.
 //!
+//! # Brief overview
+//!
+//! A sweep goes spec → plan → execute:
 //! - [`spec`]: the TOML spec as plain data; [`plan`]: checked into a [`Plan`] of points and
-//!   chains ([`validate`]).
-//! - [`execute`]: runs a plan on a rayon pool, with part files, resume and shards
-//!   ([`run`], [`merge`]).
+//!   chains ([`validate`]), with errors that name the file, the field and the allowed values.
+//! - [`execute`]: runs a plan on a rayon pool, one analyzer per worker, with part files, resume
+//!   and shards ([`run`], [`run_plan`], [`merge`]); [`RunOptions`] says how.
 //! - [`output`]: the Parquet datasets (`regimes`, `poincare`) and their columns.
-//! - [`progress`], [`summary`]: what the user sees while and after it runs.
-//! - [`plot`]: pictures from the output files.
+//! - [`progress`], [`summary`]: what the user sees while and after it runs; [`plot`],
+//!   [`pictures`], [`zones`]: pictures and speed ranges from the output files.
+//!
+//! ```
+//! use gearsweep_sweep::{run_plan, Plan, RunOptions};
+//!
+//! let spec = r#"
+//! [[axis]]
+//! name = "omega_h"
+//! values = [1.5, 2.5]
+//! [analysis]
+//! transient_block = 4
+//! max_transient_periods = 8
+//! record_periods = 8
+//! p_max = 4
+//! lyapunov = false
+//! [integrator]
+//! rtol = 1e-6
+//! atol = 1e-6
+//! "#;
+//! let plan = Plan::from_text(spec, "doc.toml", "doc").unwrap();
+//! let out = std::env::temp_dir().join(format!("gearsweep-doc-{}", std::process::id()));
+//! let summary = run_plan(&plan, &RunOptions { out: Some(out.clone()), ..Default::default() }).unwrap();
+//! assert_eq!(summary.regime_rows, 2);
+//! assert!(out.join("regimes.parquet").exists());
+//! # std::fs::remove_dir_all(&out).unwrap();
+//! ```
 pub mod error;
 pub mod execute;
 mod lanes;
