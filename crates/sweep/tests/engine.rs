@@ -362,7 +362,10 @@ atol = 1e-7
 fn lanes_write_the_same_bytes_as_one_point_at_a_time() {
     for (name, text) in [("mixed", MIXED), ("tiny", TINY)] {
         let p = plan(text);
-        let (a, b) = (tmp(&format!("{name}-scalar")), tmp(&format!("{name}-lanes")));
+        let (a, b) = (
+            tmp(&format!("{name}-scalar")),
+            tmp(&format!("{name}-lanes")),
+        );
         run_plan(
             &p,
             &RunOptions {
