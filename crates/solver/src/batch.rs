@@ -166,7 +166,7 @@ impl LaneAnalyzer {
             let period = 1.0;
             lanes.push(Lane {
                 phase: Phase::Idle,
-                report: empty_report(&[0.0; N]),
+                report: PointReport::starting(N, &[0.0; N]),
                 strobe: Strobe::new(0.0, period).expect("a unit period is valid"),
                 run: None,
                 used: 0,
@@ -305,7 +305,7 @@ impl LaneAnalyzer {
             match Analyzer::new(&self.settings, &self.integration, dim, n_events) {
                 Ok(a) => self.scalar = Some((dim, n_events, a)),
                 Err(e) => {
-                    let mut r = empty_report(y0);
+                    let mut r = PointReport::starting(N, y0);
                     r.note = Some(e.to_string());
                     return r;
                 }
@@ -316,19 +316,14 @@ impl LaneAnalyzer {
     }
 
     fn evidence(&self) -> Evidence<'_> {
-        Evidence {
-            settings: &self.settings,
-            dim: N,
-            rel: self.rel,
-            abs: self.abs,
-        }
+        Evidence::new(&self.settings, N, self.rel, self.abs)
     }
 
     /// Start lane `l` on a point (its model already in the batch), as `Analyzer::analyze`
     /// begins.
     fn start(&mut self, l: usize, gear: BevelGear, y0: &[f64]) {
         let lane = &mut self.lanes[l];
-        lane.report = empty_report(y0);
+        lane.report = PointReport::starting(N, y0);
         lane.model = None;
         let period = gear
             .forcing_period()
@@ -337,7 +332,7 @@ impl LaneAnalyzer {
             Ok(s) => lane.strobe = s,
             Err(e) => {
                 lane.report.note = Some(format!("bad section period: {e}"));
-                let report = std::mem::replace(&mut lane.report, empty_report(y0));
+                let report = std::mem::replace(&mut lane.report, PointReport::starting(N, y0));
                 self.done[l] = Some(report);
                 return;
             }
@@ -440,12 +435,7 @@ impl LaneAnalyzer {
                 if let Err(f) = check_stretch(reason, &lane.current, &self.y[..N], bound, t) {
                     return self.fail(l, f);
                 }
-                let evidence = Evidence {
-                    settings: &self.settings,
-                    dim: N,
-                    rel: self.rel,
-                    abs: self.abs,
-                };
+                let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
                 let lane = &mut self.lanes[l];
                 if !lane.previous.is_empty()
                     && evidence.blocks_agree(
@@ -469,12 +459,7 @@ impl LaneAnalyzer {
                 if let Err(f) = check_stretch(reason, &lane.record, &self.y[..N], bound, t) {
                     return self.fail(l, f);
                 }
-                let evidence = Evidence {
-                    settings: &self.settings,
-                    dim: N,
-                    rel: self.rel,
-                    abs: self.abs,
-                };
+                let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
                 let Some(model) = lane.model.as_ref() else {
                     return;
                 };
@@ -506,7 +491,7 @@ impl LaneAnalyzer {
         self.load_state(l);
         let stats = self.stepper.stats(l);
         let lane = &mut self.lanes[l];
-        let mut report = std::mem::replace(&mut lane.report, empty_report(&[0.0; N]));
+        let mut report = std::mem::replace(&mut lane.report, PointReport::starting(N, &[0.0; N]));
         report.stats = stats;
         report.stats += lane.lyapunov_stats;
         let (regime, note) = match f {
@@ -636,7 +621,8 @@ impl LaneAnalyzer {
                     ..
                 },
             ) => {
-                let mut report = std::mem::replace(&mut lane.report, empty_report(&[0.0; N]));
+                let mut report =
+                    std::mem::replace(&mut lane.report, PointReport::starting(N, &[0.0; N]));
                 report.stats = self.main_stats(l);
                 report.stats += self.lanes[l].lyapunov_stats;
                 report.regime = Regime::Unbounded;
@@ -681,7 +667,7 @@ impl LaneAnalyzer {
         }
         let stats = self.main_stats(l);
         let lane = &mut self.lanes[l];
-        let mut report = std::mem::replace(&mut lane.report, empty_report(&[0.0; N]));
+        let mut report = std::mem::replace(&mut lane.report, PointReport::starting(N, &[0.0; N]));
         report.stats = stats;
         report.stats += lane.lyapunov_stats;
         self.evidence().label(&mut report, lyapunov_note);
@@ -700,26 +686,3 @@ impl LaneAnalyzer {
 
 /// Index of `x_n` in the state (the recorded component).
 const MESH_X: usize = 6;
-
-/// The report `Analyzer::analyze` starts from.
-fn empty_report(y0: &[f64]) -> PointReport {
-    PointReport {
-        regime: Regime::Unconverged,
-        period: None,
-        lyapunov_max: f64::NAN,
-        lyapunov_error: f64::NAN,
-        lyapunov_spectrum: None,
-        transient_periods: 0,
-        settled: false,
-        contact: None,
-        spectral_peaks: Vec::new(),
-        xn_min: f64::NAN,
-        xn_max: f64::NAN,
-        xn_rms: f64::NAN,
-        poincare: Vec::new(),
-        dim: N,
-        final_state: y0.to_vec(),
-        stats: Stats::default(),
-        note: None,
-    }
-}

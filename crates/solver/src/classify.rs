@@ -326,25 +326,7 @@ impl Analyzer {
     /// Analyse the response of `model` from `y0` at τ = 0. Never panics on a bad model or
     /// state: mismatches and failures come back as `unconverged`/`unbounded` with a note.
     pub fn analyze<M: Model + ?Sized>(&mut self, model: &M, y0: &[f64]) -> PointReport {
-        let mut report = PointReport {
-            regime: Regime::Unconverged,
-            period: None,
-            lyapunov_max: f64::NAN,
-            lyapunov_error: f64::NAN,
-            lyapunov_spectrum: None,
-            transient_periods: 0,
-            settled: false,
-            contact: None,
-            spectral_peaks: Vec::new(),
-            xn_min: f64::NAN,
-            xn_max: f64::NAN,
-            xn_rms: f64::NAN,
-            poincare: Vec::new(),
-            dim: self.dim,
-            final_state: y0.to_vec(),
-            stats: Stats::default(),
-            note: None,
-        };
+        let mut report = PointReport::starting(self.dim, y0);
         if model.dim() != self.dim || model.n_events() != self.n_events || y0.len() != self.dim {
             report.note = Some(format!(
                 "analyzer built for dimension {} with {} events; model has {} with {}, state has {}",
@@ -550,12 +532,7 @@ impl Analyzer {
         )?;
         let xn = series.column(0);
         let t = self.stepper.t();
-        let post = Evidence {
-            settings: &s,
-            dim,
-            rel: self.rel,
-            abs: self.abs,
-        };
+        let post = Evidence::new(&s, dim, self.rel, self.abs);
         post.finish_record(
             model,
             &self.record,
@@ -571,12 +548,7 @@ impl Analyzer {
     /// Whether the transient blocks `previous` and `current` agree (see the module doc); with
     /// `periodic_only` only by repeating.
     fn blocks_agree(&mut self, periodic_only: bool) -> bool {
-        let post = Evidence {
-            settings: &self.settings,
-            dim: self.dim,
-            rel: self.rel,
-            abs: self.abs,
-        };
+        let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
         post.blocks_agree(
             &self.previous,
             &self.current,
@@ -587,12 +559,7 @@ impl Analyzer {
 
     /// The label from the evidence (rule in the module doc).
     fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
-        let post = Evidence {
-            settings: &self.settings,
-            dim: self.dim,
-            rel: self.rel,
-            abs: self.abs,
-        };
+        let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
         post.label(report, lyapunov_note)
     }
 }
@@ -607,7 +574,16 @@ pub(crate) struct Evidence<'a> {
     pub(crate) abs: f64,
 }
 
-impl Evidence<'_> {
+impl<'a> Evidence<'a> {
+    pub(crate) fn new(settings: &'a AnalysisSettings, dim: usize, rel: f64, abs: f64) -> Self {
+        Evidence {
+            settings,
+            dim,
+            rel,
+            abs,
+        }
+    }
+
     /// Half-width of the zero band of λ.
     pub(crate) fn band(&self, error: f64) -> f64 {
         (self.settings.lyapunov_band * error).max(self.settings.lyapunov_floor)

@@ -121,3 +121,29 @@ pub struct PointReport {
     /// A human-readable reason when the regime is `unbounded` or `unconverged`.
     pub note: Option<String>,
 }
+
+impl PointReport {
+    /// The report an analysis starts from: nothing known yet (`unconverged`, no period, NaN
+    /// measures), the final state the initial one.
+    pub fn starting(dim: usize, y0: &[f64]) -> Self {
+        PointReport {
+            regime: Regime::Unconverged,
+            period: None,
+            lyapunov_max: f64::NAN,
+            lyapunov_error: f64::NAN,
+            lyapunov_spectrum: None,
+            transient_periods: 0,
+            settled: false,
+            contact: None,
+            spectral_peaks: Vec::new(),
+            xn_min: f64::NAN,
+            xn_max: f64::NAN,
+            xn_rms: f64::NAN,
+            poincare: Vec::new(),
+            dim,
+            final_state: y0.to_vec(),
+            stats: Stats::default(),
+            note: None,
+        }
+    }
+}
