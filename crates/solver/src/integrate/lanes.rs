@@ -25,6 +25,11 @@
 //! the start and the dense output are per-lane work through [`LaneModel::rhs_lane`], with the
 //! formulas of the scalar integrator.
 //!
+//! Codegen: the row loops hide their index from the optimiser (`std::hint::black_box`);
+//! otherwise LLVM vectorises them across rows with gathers instead of taking each `[f64; L]`
+//! row as one vector. The error terms, whose two divisions per row are the slowest
+//! instructions of the step, are computed only for rows some lane's step control sees.
+//!
 //! The step loop is compiled three times ([`Kernels`]); a model's `rhs_lanes` benefits from the
 //! wider copies only if it is inlined into them, so lane models should mark it
 //! `#[inline(always)]` (a separately compiled `rhs_lanes` runs at the baseline width: on a
@@ -34,7 +39,9 @@
 //! a variational system): with `err_dim < dim` the error norm, the first-step norms and the
 //! finiteness checks of that lane see only its first `err_dim` components, so it follows a
 //! scalar DOP853 of dimension `err_dim` exactly (the others are masked by a select, so a NaN
-//! there cannot leak into the norm).
+//! there cannot leak into the norm). This presumes, as any such split does, that the first
+//! `err_dim` components of `f` do not depend on the others; the dense output of such a lane
+//! covers only those components (its build is half the work for a state with one tangent).
 
 use std::cell::RefCell;
 
@@ -224,9 +231,48 @@ pub struct Dop853Lanes<const L: usize> {
 struct Trials<const L: usize> {
     err: [f64; L],
     finite: [bool; L],
+    /// The FSAL stage `f(t_new, y_new)` is finite (over the lane's `err_dim` components).
+    fsal_finite: [bool; L],
 }
 
-/// The `dim`-row blocks of the stages named by a row's indices.
+/// `x` where `keep` is all ones, `+0.0` where it is zero: a select on the bits, so that the
+/// compiler emits an `and` instead of a branch or a masked store.
+#[inline(always)]
+fn masked(x: f64, keep: u64) -> f64 {
+    f64::from_bits(x.to_bits() & keep)
+}
+
+/// `0` for a finite `x`, NaN for ±∞ and NaN: summed over components, a finiteness test
+/// without a branch per component.
+#[inline(always)]
+#[allow(clippy::eq_op)]
+fn zero_if_finite(x: f64) -> f64 {
+    x - x
+}
+
+/// All ones for the components `i < err_dim` a lane's step control sees, else zero.
+#[inline(always)]
+fn seen(i: usize, err_dim: usize) -> u64 {
+    if i < err_dim {
+        u64::MAX
+    } else {
+        0
+    }
+}
+
+/// The row index `i`, hidden from the optimiser. Why: left visible, LLVM's loop vectoriser
+/// vectorises the loops over rows *across* rows (an interleaved access of stride `L`, done
+/// with gathers: hundreds of `vgatherqpd` in the AVX-512 copy) instead of taking each
+/// `[f64; L]` row as the vector it is; an opaque index forbids that at the cost of one spill
+/// per row.
+#[inline(always)]
+fn opaque(i: usize) -> usize {
+    std::hint::black_box(i)
+}
+
+/// The stages named by `j` as slices of exactly `dim` rows each (stage `j` is rows
+/// `j·dim .. (j + 1)·dim` of `k`). Their lengths are the same value `dim`, so that one bounds
+/// check of a row index serves every stage.
 #[inline(always)]
 fn stage_rows<'a, const L: usize, const N: usize>(
     k: &'a [[f64; L]],
@@ -235,15 +281,15 @@ fn stage_rows<'a, const L: usize, const N: usize>(
 ) -> [&'a [[f64; L]]; N] {
     let mut ks: [&[[f64; L]]; N] = [&[]; N];
     for m in 0..N {
-        ks[m] = &k[j[m] * dim..(j[m] + 1) * dim];
+        ks[m] = &k[j[m] * dim..][..dim];
     }
     ks
 }
 
-/// `Σ_m a_m·k_{j_m}` at component `i` for every lane, summed in the row's order (the order of
-/// the scalar integrator's sums).
+/// `Σ_m a_m·k_{j_m}` at row `i` for every lane, summed in the row's order (`a_0·k_0` first,
+/// then `+ a_1·k_1` …: the order of the scalar integrator's sums).
 #[inline(always)]
-fn lane_sum<const L: usize, const N: usize>(
+fn row_sum<const L: usize, const N: usize>(
     ks: &[&[[f64; L]]; N],
     a: &[f64; N],
     i: usize,
@@ -262,6 +308,16 @@ fn lane_sum<const L: usize, const N: usize>(
     s
 }
 
+/// A stage state's row: `y + h·sum` per lane.
+#[inline(always)]
+fn stage_state<const L: usize>(out: &mut [f64; L], y: &[f64; L], h: &[f64; L], sum: &[f64; L]) {
+    let mut r = [0.0; L];
+    for l in 0..L {
+        r[l] = y[l] + h[l] * sum[l];
+    }
+    *out = r;
+}
+
 /// One stage: `ytmp = y + h·Σ a_sj k_j` (per-lane `h`), then `f` at `t + c_s·h` into stage `s`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -278,13 +334,20 @@ fn eval_stage<M: LaneModel<L> + ?Sized, const L: usize, const N: usize>(
 ) {
     let (done, rest) = k.split_at_mut(s * dim);
     let ks = stage_rows(done, &row.j, dim);
-    for (i, (o, yi)) in ytmp[..dim].iter_mut().zip(&y[..dim]).enumerate() {
-        let sum = lane_sum(&ks, &row.a, i);
-        let mut r = [0.0; L];
-        for l in 0..L {
-            r[l] = yi[l] + h[l] * sum[l];
-        }
-        *o = r;
+    let (y, out) = (&y[..dim], &mut ytmp[..dim]);
+    // Two rows per iteration: each row's sum is a chain of dependent additions (its order is
+    // fixed), so two independent chains side by side keep the adders busy.
+    let pairs = dim / 2;
+    for p in 0..pairs {
+        let i = opaque(2 * p);
+        let (s0, s1) = (row_sum(&ks, &row.a, i), row_sum(&ks, &row.a, i + 1));
+        stage_state(&mut out[i], &y[i], h, &s0);
+        stage_state(&mut out[i + 1], &y[i + 1], h, &s1);
+    }
+    if dim % 2 == 1 {
+        let i = dim - 1;
+        let sum = row_sum(&ks, &row.a, i);
+        stage_state(&mut out[i], &y[i], h, &sum);
     }
     let mut ts = [0.0; L];
     for l in 0..L {
@@ -293,12 +356,73 @@ fn eval_stage<M: LaneModel<L> + ?Sized, const L: usize, const N: usize>(
     model.rhs_lanes(&ts, &ytmp[..dim], &mut rest[..dim]);
 }
 
+/// Running sums of the update pass ([`update_row`]), per lane.
+struct ErrorSums<const L: usize> {
+    /// `Σ (err5_i / sc_i)²` and `Σ (err3_i / sc_i)²` over the lane's `err_dim` components.
+    e5sq: [f64; L],
+    e3sq: [f64; L],
+    /// `Σ (y1_i − y1_i)` over the same components: `0` while every `y1_i` is finite, NaN once
+    /// one is not (the test without a branch per component).
+    nonfinite: [f64; L],
+}
+
+/// The stages of the update pass: those of `y_new`, of the 5th-order error and of the
+/// 3rd-order error's correction.
+type UpdateStages<'a, const L: usize> = (
+    [&'a [[f64; L]]; 8],
+    [&'a [[f64; L]]; 8],
+    [&'a [[f64; L]]; 3],
+);
+
+/// Row `i` of the update pass: `y_new = y + h·Σ b_j k_j`, both error estimators, and their
+/// scaled squares added to the per-lane sums in component order (as in the scalar
+/// integrator). Components past a lane's `err_dim` add an exact `+0.0`: the term's bits are
+/// and-ed with a zero mask (a select without a branch or a masked store), so a NaN there stays
+/// out.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn update_row<const L: usize>(
+    y_new: &mut [f64; L],
+    y0: &[f64; L],
+    h: &[f64; L],
+    ks: &UpdateStages<'_, L>,
+    tol: (f64, f64),
+    ed: &[usize; L],
+    i: usize,
+    sums: &mut ErrorSums<L>,
+) {
+    let (atol, rtol) = tol;
+    let sb = row_sum(&ks.0, &RB.a, i);
+    let s5 = row_sum(&ks.1, &RE5.a, i);
+    let mut e3 = sb;
+    for (km, &a) in ks.2.iter().zip(&RBHH.a) {
+        let km = &km[i];
+        for l in 0..L {
+            e3[l] -= a * km[l];
+        }
+    }
+    let mut y1 = [0.0; L];
+    for l in 0..L {
+        y1[l] = y0[l] + h[l] * sb[l];
+        let sc = (atol + rtol * y0[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
+        let r5 = s5[l] / sc;
+        let r3 = e3[l] / sc;
+        let keep = seen(i, ed[l]);
+        sums.e5sq[l] += masked(r5 * r5, keep);
+        sums.e3sq[l] += masked(r3 * r3, keep);
+        sums.nonfinite[l] += zero_if_finite(masked(y1[l], keep));
+    }
+    *y_new = y1;
+}
+
 /// The continuous extension of one lane's accepted step, borrowing the integrator's buffers;
 /// its extra stages are built on first evaluation.
 struct LaneDense<'a, M: ?Sized, const L: usize> {
     model: &'a M,
     lane: usize,
     dim: usize,
+    /// The lane's `err_dim`: the components the interpolant covers.
+    n: usize,
     t0: f64,
     t1: f64,
     h: f64,
@@ -329,21 +453,28 @@ impl<M: LaneModel<L> + ?Sized, const L: usize> LaneDense<'_, M, L> {
         s
     }
 
-    /// The three extra stages and the interpolant's coefficients (the scalar `build`).
+    /// The three extra stages and the interpolant's coefficients (the scalar `build`), over
+    /// the lane's first `err_dim` components only: interpolation is component-wise, and those
+    /// components of `f` do not depend on the others (that is what lets the lane follow a
+    /// scalar DOP853 of dimension `err_dim`). The model still gets a whole state, its other
+    /// components taken from the step's start (their derivatives are not used).
     fn build(&self, w: &mut DenseWork) {
-        let (dim, l, h, t0) = (self.dim, self.lane, self.h, self.t0);
+        let (dim, n, l, h, t0) = (self.dim, self.n, self.lane, self.h, self.t0);
         let DenseWork {
             extra, cont, ytmp, ..
         } = w;
+        for (yt, row) in ytmp[n..dim].iter_mut().zip(&self.y0[n..dim]) {
+            *yt = row[l];
+        }
         for (s, row) in [(13, &R13), (14, &R14), (15, &R15)] {
-            for (i, yt) in ytmp[..dim].iter_mut().enumerate() {
+            for (i, yt) in ytmp[..n].iter_mut().enumerate() {
                 *yt = self.y0[i][l] + h * self.sum(extra, row, i);
             }
             let e = &mut extra[(s - K_MAIN) * dim..(s - K_MAIN + 1) * dim];
             self.model.rhs_lane(l, t0 + C[s] * h, &ytmp[..dim], e);
         }
         for (r, rd) in RD.iter().enumerate() {
-            for i in 0..dim {
+            for i in 0..n {
                 cont[r * dim + i] = h * self.sum(extra, rd, i);
             }
         }
@@ -360,7 +491,7 @@ impl<M: LaneModel<L> + ?Sized, const L: usize> DenseOutput for LaneDense<'_, M, 
         self.t1
     }
     /// Hairer's `contd8` per component, as the scalar integrator; writes the first
-    /// `min(dim, y.len())` components.
+    /// `min(err_dim, y.len())` components and leaves the rest of `y` untouched.
     fn eval(&self, t: f64, y: &mut [f64]) {
         let mut w = self.work.borrow_mut();
         if !w.ready {
@@ -370,7 +501,7 @@ impl<M: LaneModel<L> + ?Sized, const L: usize> DenseOutput for LaneDense<'_, M, 
         let s = (t - self.t0) / h;
         let s1 = 1.0 - s;
         let c = &w.cont[..4 * dim];
-        for (i, out) in y.iter_mut().take(dim).enumerate() {
+        for (i, out) in y.iter_mut().take(self.n).enumerate() {
             let (y0, y1) = (self.y0[i][l], self.y1[i][l]);
             let (k0, kf) = (self.k[i][l], self.k[K_FSAL * dim + i][l]);
             let r2 = y1 - y0;
@@ -529,7 +660,9 @@ impl<const L: usize> Dop853Lanes<L> {
     ///
     /// `observer(lane, dense)` is called after each accepted step of each lane (lanes in index
     /// order), as `Stepper::advance_to`'s observer; evaluating `dense` builds that lane's dense
-    /// output (3 right-hand sides, counted in its stats).
+    /// output (3 right-hand sides, counted in its stats). The dense output covers the lane's
+    /// first `err_dim` components: `eval` writes `min(err_dim, y.len())` values and leaves the
+    /// rest of `y` untouched (a tangent outside the step control is not interpolated).
     pub fn run<M: LaneModel<L> + ?Sized>(
         &mut self,
         model: &M,
@@ -646,6 +779,7 @@ impl<const L: usize> Dop853Lanes<L> {
                 h_max,
                 ..
             } = &mut *self;
+            let mut commit = [false; L];
             for l in 0..L {
                 if !stepping[l] {
                     continue;
@@ -678,8 +812,7 @@ impl<const L: usize> Dop853Lanes<L> {
 
                 // Accepted: the FSAL stage (already evaluated for every lane) must be finite.
                 c.stats.rhs_evals += 1;
-                let fsal = &k[K_FSAL * dim..K_FSAL * dim + c.err_dim];
-                if !fsal.iter().all(|row| row[l].is_finite()) {
+                if !trials.fsal_finite[l] {
                     c.request = Request::Idle;
                     out[l] = Some(StopReason::NonFinite);
                     stopped = true;
@@ -711,6 +844,7 @@ impl<const L: usize> Dop853Lanes<L> {
                         model,
                         lane: l,
                         dim,
+                        n: c.err_dim,
                         t0: c.t,
                         t1: t_new[l],
                         h: hl,
@@ -725,15 +859,26 @@ impl<const L: usize> Dop853Lanes<L> {
                 c.stats.rhs_evals += dw.evals;
                 dw.evals = 0;
 
-                for i in 0..dim {
-                    y[i][l] = y_new[i][l];
-                    k[i][l] = k[K_FSAL * dim + i][l];
-                }
+                // The state and `k_0` move on after the loop, for all accepted lanes at once
+                // (each observer reads only its own lane, so the order does not matter).
+                commit[l] = true;
                 c.t = t_new[l];
                 if clipped[l] {
                     c.request = Request::Idle;
                     out[l] = Some(StopReason::Reached);
                     stopped = true;
+                }
+            }
+            if commit.iter().any(|&m| m) {
+                let (k0, kf) = k.split_at_mut(K_FSAL * dim);
+                let (y, y1, k0, kf) = (&mut y[..dim], &y_new[..dim], &mut k0[..dim], &kf[..dim]);
+                for i in 0..dim {
+                    let i = opaque(i);
+                    let (yr, y1r, k0r, kfr) = (&mut y[i], &y1[i], &mut k0[i], &kf[i]);
+                    for l in 0..L {
+                        yr[l] = if commit[l] { y1r[l] } else { yr[l] };
+                        k0r[l] = if commit[l] { kfr[l] } else { k0r[l] };
+                    }
                 }
             }
             if stopped {
@@ -877,44 +1022,61 @@ impl<const L: usize> Dop853Lanes<L> {
         eval_stage(model, &t, h, y, k, yt, dim, 10, &R10);
         eval_stage(model, &t, h, y, k, yt, dim, 11, &R11);
 
-        // The update, both estimators and the sums of squares in one pass; per lane the sums
-        // run in component order, as in the scalar integrator. Components past a lane's
-        // `err_dim` add an exact +0.0 (selected, so a NaN there stays out).
-        let (atol, rtol) = (self.atol, self.rtol);
-        let kb = stage_rows(k, &RB.j, dim);
-        let ke = stage_rows(k, &RE5.j, dim);
-        let kh = stage_rows(k, &RBHH.j, dim);
-        let mut e5sq = [0.0; L];
-        let mut e3sq = [0.0; L];
-        let mut finite = [true; L];
-        for (i, (y1r, y0)) in self.y_new[..dim].iter_mut().zip(&y[..dim]).enumerate() {
-            let sb = lane_sum(&kb, &RB.a, i);
-            let s5 = lane_sum(&ke, &RE5.a, i);
-            let mut e3 = sb;
-            for (&a, km) in RBHH.a.iter().zip(&kh) {
-                let km = &km[i];
-                for l in 0..L {
-                    e3[l] -= a * km[l];
-                }
-            }
-            let mut y1 = [0.0; L];
+        // The update, both estimators and the sums of squares in one pass over the rows.
+        let tol = (self.atol, self.rtol);
+        let ks = (
+            stage_rows(k, &RB.j, dim),
+            stage_rows(k, &RE5.j, dim),
+            stage_rows(k, &RBHH.j, dim),
+        );
+        let mut sums = ErrorSums {
+            e5sq: [0.0; L],
+            e3sq: [0.0; L],
+            nonfinite: [0.0; L],
+        };
+        let (y0, y_new) = (&y[..dim], &mut self.y_new[..dim]);
+        // Rows no lane's step control sees need only the update (their error terms would be
+        // masked out): this saves the two divisions per row, the slowest instructions here.
+        let seen_rows = ed.iter().copied().max().unwrap_or(0).min(dim);
+        for i in 0..seen_rows {
+            let i = opaque(i);
+            update_row(&mut y_new[i], &y0[i], h, &ks, tol, &ed, i, &mut sums);
+        }
+        for i in seen_rows..dim {
+            let i = opaque(i);
+            let sb = row_sum(&ks.0, &RB.a, i);
+            let (yi, out) = (&y0[i], &mut y_new[i]);
             for l in 0..L {
-                y1[l] = y0[l] + h[l] * sb[l];
-                let sc = (atol + rtol * y0[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
-                let r5 = s5[l] / sc;
-                let r3 = e3[l] / sc;
-                let used = i < ed[l];
-                e5sq[l] += if used { r5 * r5 } else { 0.0 };
-                e3sq[l] += if used { r3 * r3 } else { 0.0 };
-                finite[l] &= !used || y1[l].is_finite();
+                out[l] = yi[l] + h[l] * sb[l];
             }
-            *y1r = y1;
+        }
+        let ErrorSums {
+            e5sq,
+            e3sq,
+            nonfinite,
+        } = sums;
+        let mut finite = [true; L];
+        for l in 0..L {
+            finite[l] = nonfinite[l] == 0.0;
         }
         model.rhs_lanes(
             t_new,
             &self.y_new[..dim],
             &mut k[K_FSAL * dim..K_MAIN * dim],
         );
+        // The FSAL stage's finiteness for every lane at once (only accepted lanes look).
+        let fsal = &k[K_FSAL * dim..][..seen_rows];
+        let mut fsal_bad = [0.0; L];
+        for i in 0..seen_rows {
+            let i = opaque(i);
+            for l in 0..L {
+                fsal_bad[l] += zero_if_finite(masked(fsal[i][l], seen(i, ed[l])));
+            }
+        }
+        let mut fsal_finite = [true; L];
+        for l in 0..L {
+            fsal_finite[l] = fsal_bad[l] == 0.0;
+        }
 
         let mut err = [0.0; L];
         for l in 0..L {
@@ -923,6 +1085,151 @@ impl<const L: usize> Dop853Lanes<L> {
             err[l] = h[l].abs() * e5sq[l] * (1.0 / (ed[l].max(1) as f64 * deno)).sqrt();
             finite[l] = finite[l] && err[l].is_finite();
         }
-        Trials { err, finite }
+        Trials {
+            err,
+            finite,
+            fsal_finite,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::bevel::BevelGear;
+    use crate::model::lanes::BevelLanes;
+    use crate::model::params::BevelParams;
+    use crate::model::Model;
+
+    /// 8 lanes of the paper model (ω_h = 1.5 … 1.85) from rest, as `benches/lanes.rs`.
+    fn paper_lanes(tangent: bool) -> (Vec<BevelGear>, BevelLanes<8>) {
+        let gears: Vec<BevelGear> = (0..8)
+            .map(|i| {
+                let mut p = BevelParams::preset("paper").unwrap();
+                p.omega_h = 1.5 + 0.05 * i as f64;
+                BevelGear::new(&p).unwrap()
+            })
+            .collect();
+        let mut model = BevelLanes::<8>::new(&gears[0], tangent).unwrap();
+        for (l, g) in gears.iter().enumerate() {
+            model.set_lane(l, g).unwrap();
+        }
+        (gears, model)
+    }
+
+    /// Dense output of lanes with `err_dim` 14 of 28 (state plus a tangent outside the step
+    /// control, as the batched analysis records): the samples equal, bit for bit, a scalar
+    /// `Dop853` of dimension 14 on each lane's `BevelGear`, and `eval` leaves the components
+    /// past `err_dim` of its buffer untouched.
+    #[test]
+    fn dense_output_over_err_dim_matches_scalar() {
+        use crate::integrate::dop853::Dop853;
+        use crate::integrate::Stepper;
+        let settings = Settings::default();
+        let (gears, model) = paper_lanes(true);
+        let periods = 3;
+        let samples_per_period = 7;
+        // Scalar reference: samples at t = (j − ½)·T/7 of each lane's forcing period T (never
+        // on a step's end, where rounding could put a sample in either step).
+        let at = |j: usize, tp: f64| (j as f64 - 0.5) * tp / samples_per_period as f64;
+        let mut want: Vec<Vec<Vec<u64>>> = Vec::new();
+        for g in &gears {
+            let tp = g.forcing_period().unwrap();
+            let mut st = Dop853::new(&settings, 14, 0);
+            st.reset(0.0, &[0.0; 14]);
+            let mut out = Vec::new();
+            let mut j = 1;
+            let mut buf = [0.0; 14];
+            for p in 1..=periods {
+                st.advance_to(g, p as f64 * tp, &mut |d| {
+                    while at(j, tp) <= d.t_end() {
+                        d.eval(at(j, tp), &mut buf);
+                        out.push(buf.iter().map(|v| v.to_bits()).collect());
+                        j += 1;
+                    }
+                });
+            }
+            want.push(out);
+        }
+        let mut b = Dop853Lanes::<8>::new(&settings, 28);
+        let mut y0 = [0.0; 28];
+        y0[14] = 1.0;
+        for kernels in [Kernels::Baseline, Kernels::Avx2, Kernels::Avx512] {
+            b.set_kernels(kernels);
+            let mut got: Vec<Vec<Vec<u64>>> = vec![Vec::new(); 8];
+            let mut next = [1usize; 8];
+            let mut k = [1usize; 8];
+            for (l, g) in gears.iter().enumerate() {
+                b.reset_lane(l, 0.0, &y0, 14);
+                b.set_target(l, g.forcing_period().unwrap());
+            }
+            let mut live = 8;
+            let mut buf = [f64::NAN; 28];
+            while live > 0 {
+                let stops = b.run(&model, &mut |l, d| {
+                    let tp = gears[l].forcing_period().unwrap();
+                    while at(next[l], tp) <= d.t_end() {
+                        buf[14..].fill(-7.5);
+                        d.eval(at(next[l], tp), &mut buf);
+                        assert!(buf[14..].iter().all(|&v| v == -7.5), "past err_dim written");
+                        got[l].push(buf[..14].iter().map(|v| v.to_bits()).collect());
+                        next[l] += 1;
+                    }
+                });
+                for (l, stop) in stops.iter().enumerate() {
+                    if stop.is_some() {
+                        if k[l] < periods {
+                            k[l] += 1;
+                            let tp = gears[l].forcing_period().unwrap();
+                            b.set_target(l, k[l] as f64 * tp);
+                        } else {
+                            live -= 1;
+                        }
+                    }
+                }
+            }
+            for l in 0..8 {
+                assert_eq!(got[l].len(), periods * samples_per_period, "lane {l}");
+                assert_eq!(got[l], want[l], "{kernels:?}, lane {l}");
+            }
+        }
+    }
+
+    /// Profiling driver, not a check: 8 paper lanes of 28 components (err_dim 14) for 50
+    /// periods on the AVX2 copy (valgrind has no AVX-512). Prints the lane-steps, to divide
+    /// callgrind's instruction count of `run_avx2` by:
+    /// `valgrind --tool=callgrind --callgrind-out-file=/tmp/cg <lib test binary>
+    /// integrate::lanes::tests::profile_driver --ignored --exact`.
+    #[test]
+    #[ignore]
+    fn profile_driver() {
+        let (gears, model) = paper_lanes(true);
+        let mut b = Dop853Lanes::<8>::new(&Settings::default(), 28);
+        b.set_kernels(Kernels::Avx2);
+        let mut y0 = [0.0; 28];
+        y0[14] = 1.0;
+        let mut k = [1usize; 8];
+        for (l, g) in gears.iter().enumerate() {
+            b.reset_lane(l, 0.0, &y0, 14);
+            b.set_target(l, g.forcing_period().unwrap());
+        }
+        let mut live = 8;
+        while live > 0 {
+            let stops = b.run(&model, &mut |_, _| {});
+            for (l, stop) in stops.iter().enumerate() {
+                if stop.is_some() {
+                    if k[l] < 50 {
+                        k[l] += 1;
+                        b.set_target(l, k[l] as f64 * gears[l].forcing_period().unwrap());
+                    } else {
+                        live -= 1;
+                    }
+                }
+            }
+        }
+        let steps: u64 = (0..8)
+            .map(|l| b.stats(l).accepted + b.stats(l).rejected)
+            .sum();
+        println!("lane-steps: {steps}");
     }
 }

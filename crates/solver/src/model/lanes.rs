@@ -381,6 +381,9 @@ impl<const L: usize> BevelLanes<L> {
                 &self.m[i],
             );
             let (q, dq) = (&y[i], &y[7 + i]);
+            // q' = dq, row by row in this loop: a 7-row `copy_from_slice` became a `memcpy`
+            // call per evaluation.
+            dydt[i] = *dq;
             let out = &mut dydt[7 + i];
             for l in 0..L {
                 let acc = -tz[l] * dq[l] - dc[l] * vn[l] - kk[l] * q[l] - fc[l] * gk[l];
@@ -388,7 +391,7 @@ impl<const L: usize> BevelLanes<L> {
                 sum[l] += m[l] * acc;
             }
         }
-        dydt[..7].copy_from_slice(&y[7..]);
+        dydt[XN] = *vn;
         for l in 0..L {
             dydt[VN][l] = f[l] - self.two_zeta_h_c6[l] * vn[l] - kt[l] * self.c6[l] * g[l] - sum[l];
         }
@@ -422,6 +425,7 @@ impl<const L: usize> BevelLanes<L> {
                 &self.m[i],
             );
             let (q, dq) = (&v[i], &v[7 + i]);
+            dv[i] = *dq;
             let out = &mut dv[7 + i];
             for l in 0..L {
                 let acc = -tz[l] * dq[l] - dc[l] * v13[l] - kk[l] * q[l] - fc[l] * gks[l] * v6[l];
@@ -429,7 +433,7 @@ impl<const L: usize> BevelLanes<L> {
                 sum[l] += m[l] * acc;
             }
         }
-        dv[..7].copy_from_slice(&v[7..]);
+        dv[XN] = *v13;
         for l in 0..L {
             dv[VN][l] = -self.two_zeta_h_c6[l] * v13[l] - mesh_slope[l] * v6[l] - sum[l];
         }
