@@ -53,8 +53,8 @@ pub struct RunOptions {
     /// splits a long sweep into sessions, and lets tests interrupt at a known point.
     pub max_chains: Option<usize>,
     /// Analyse the points in SIMD-lane batches ([`gearsweep_solver::batch`]) where the settings
-    /// allow it: the same rows bit for bit, but today slower than one point at a time on this
-    /// model (`docs/performance.md`, "Batching points across SIMD lanes"), so off by default.
+    /// allow it: the same rows bit for bit, about 10 % faster on independent sweeps today
+    /// (`docs/performance.md`, section 3b); experimental, so off by default.
     pub lanes: bool,
 }
 
