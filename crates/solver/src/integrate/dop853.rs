@@ -275,17 +275,19 @@ pub(crate) const K_MAIN: usize = 13;
 pub(crate) const K_FSAL: usize = 12;
 
 /// Scratch of the lazily built dense output of the current step.
+/// Scratch of the lazily built dense output of the current step (also one lane's, in
+/// [`super::lanes`]): built on the first evaluation after a step.
 #[derive(Debug, Clone)]
-struct DenseWork {
+pub(crate) struct DenseWork {
     /// Whether `cont` holds the current step's coefficients.
-    ready: bool,
-    /// The three extra stages (13, 14, 15), `stride` each.
-    extra: Vec<f64>,
-    /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, `stride` each.
-    cont: Vec<f64>,
-    ytmp: Vec<f64>,
+    pub(crate) ready: bool,
+    /// The three extra stages (13, 14, 15), one row of components each.
+    pub(crate) extra: Vec<f64>,
+    /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, one row of components each.
+    pub(crate) cont: Vec<f64>,
+    pub(crate) ytmp: Vec<f64>,
     /// Right-hand side evaluations spent building, not yet added to the stats.
-    evals: u64,
+    pub(crate) evals: u64,
 }
 
 /// The DOP853 integrator: state, scratch and step-control memory.

@@ -47,7 +47,7 @@ use std::cell::RefCell;
 
 use super::dop853::tableau::{C, STAGES};
 use super::dop853::{
-    Row, BETA, ERR_OLD_MIN, EXPO, FAC_MAX, FAC_MIN, K_FSAL, K_MAIN, LAND_STRETCH,
+    DenseWork, Row, BETA, ERR_OLD_MIN, EXPO, FAC_MAX, FAC_MIN, K_FSAL, K_MAIN, LAND_STRETCH,
     MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3, R4, R5, R6, R7, R8, R9, RB, RBHH,
     RD, RE5, SAFETY, UROUND,
 };
@@ -181,21 +181,6 @@ impl LaneSnapshot {
     }
 }
 
-/// Scratch of the lazily built dense output of one lane's current step (shared by the lanes,
-/// whose observers run one after the other).
-#[derive(Debug, Clone)]
-struct DenseWork {
-    /// Whether `cont` holds the current step's coefficients.
-    ready: bool,
-    /// The three extra stages (13, 14, 15), `dim` each.
-    extra: Vec<f64>,
-    /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, `dim` each.
-    cont: Vec<f64>,
-    ytmp: Vec<f64>,
-    /// Right-hand side evaluations spent building, not yet added to the lane's stats.
-    evals: u64,
-}
-
 /// Per-lane vectors for the scalar parts (start, first step).
 #[derive(Debug, Clone)]
 struct LaneVectors {
@@ -223,6 +208,8 @@ pub struct Dop853Lanes<const L: usize> {
     /// Stages `k_0 … k_12`, `dim` rows each; `k_0 = f(t, y)` between steps.
     k: Vec<[f64; L]>,
     vectors: LaneVectors,
+    /// One lane's dense-output scratch, shared by the lanes (their observers run one after
+    /// the other).
     dense: RefCell<DenseWork>,
     kernels: Kernels,
 }
