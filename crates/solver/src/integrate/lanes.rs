@@ -47,7 +47,7 @@ use std::cell::RefCell;
 
 use super::dop853::tableau::{C, STAGES};
 use super::dop853::{
-    DenseWork, Row, BETA, ERR_OLD_MIN, EXPO, FAC_MAX, FAC_MIN, K_FSAL, K_MAIN, LAND_STRETCH,
+    Row, BETA, ERR_OLD_MIN, EXPO, FAC_MAX, FAC_MIN, K_FSAL, K_MAIN, LAND_STRETCH,
     MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3, R4, R5, R6, R7, R8, R9, RB, RBHH,
     RD, RE5, SAFETY, UROUND,
 };
@@ -208,10 +208,33 @@ pub struct Dop853Lanes<const L: usize> {
     /// Stages `k_0 … k_12`, `dim` rows each; `k_0 = f(t, y)` between steps.
     k: Vec<[f64; L]>,
     vectors: LaneVectors,
-    /// One lane's dense-output scratch, shared by the lanes (their observers run one after
-    /// the other).
-    dense: RefCell<DenseWork>,
+    /// The dense output of the current batch step, built for all lanes at once on the first
+    /// evaluation any lane's observer asks for.
+    dense: RefCell<DenseLanes<L>>,
     kernels: Kernels,
+}
+
+/// Scratch of the dense output of one batch step, for every lane at once: the three extra stages
+/// and the interpolant's coefficients, component-major like the stages. Built lazily (the
+/// first lane to evaluate builds all lanes, which costs three batched right-hand sides instead
+/// of three scalar ones per lane); each lane that evaluates is charged its 3 evaluations, as
+/// the scalar integrator charges a build.
+#[derive(Debug, Clone)]
+struct DenseLanes<const L: usize> {
+    /// Components built (a requesting lane's `err_dim`); 0: not built for this step.
+    built: usize,
+    /// Lanes charged for the build in this step.
+    charged: [bool; L],
+    /// Each lane's step start and size in this step.
+    t0: [f64; L],
+    h: [f64; L],
+    /// Stages 13, 14, 15, `dim` rows each.
+    extra: Vec<[f64; L]>,
+    /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, `dim` rows each.
+    cont: Vec<[f64; L]>,
+    ytmp: Vec<[f64; L]>,
+    /// Evaluations charged and not yet added to the lane's stats.
+    evals: u64,
 }
 
 /// Outcome of one vectorised attempt, per lane.
@@ -403,7 +426,7 @@ fn update_row<const L: usize>(
 }
 
 /// The continuous extension of one lane's accepted step, borrowing the integrator's buffers;
-/// its extra stages are built on first evaluation.
+/// the batch step's dense output is built on the first evaluation (of any lane).
 struct LaneDense<'a, M: ?Sized, const L: usize> {
     model: &'a M,
     lane: usize,
@@ -416,57 +439,145 @@ struct LaneDense<'a, M: ?Sized, const L: usize> {
     y0: &'a [[f64; L]],
     y1: &'a [[f64; L]],
     k: &'a [[f64; L]],
-    work: &'a RefCell<DenseWork>,
+    work: &'a RefCell<DenseLanes<L>>,
+    kernels: Kernels,
+}
+
+/// Stage `j` at component row `i` (`j ≥ 13`: the dense-output stages in `extra`).
+#[inline(always)]
+fn stage_row<'a, const L: usize>(
+    k: &'a [[f64; L]],
+    extra: &'a [[f64; L]],
+    dim: usize,
+    j: usize,
+    i: usize,
+) -> &'a [f64; L] {
+    if j < K_MAIN {
+        &k[j * dim + i]
+    } else {
+        &extra[(j - K_MAIN) * dim + i]
+    }
+}
+
+/// `Σ_m a_m·k_{j_m}` at component row `i` for every lane, in the row's order.
+#[inline(always)]
+fn stage_sum<const L: usize, const N: usize>(
+    k: &[[f64; L]],
+    extra: &[[f64; L]],
+    dim: usize,
+    row: &Row<N>,
+    i: usize,
+) -> [f64; L] {
+    let first = stage_row(k, extra, dim, row.j[0], i);
+    let mut s = [0.0; L];
+    for l in 0..L {
+        s[l] = row.a[0] * first[l];
+    }
+    for m in 1..N {
+        let r = stage_row(k, extra, dim, row.j[m], i);
+        for l in 0..L {
+            s[l] += row.a[m] * r[l];
+        }
+    }
+    s
+}
+
+/// The three extra stages and the interpolant's coefficients of every lane (the scalar
+/// `build`, per lane the same operations), over the first `n` components: interpolation is
+/// component-wise, and those components of `f` do not depend on the others (what lets a lane
+/// follow a scalar DOP853 of dimension `err_dim`). The model still gets whole states, their
+/// other components taken from the step's start (their derivatives are not used).
+#[inline(always)]
+fn build_lanes<M: LaneModel<L> + ?Sized, const L: usize>(
+    model: &M,
+    w: &mut DenseLanes<L>,
+    y0: &[[f64; L]],
+    k: &[[f64; L]],
+    dim: usize,
+    n: usize,
+) {
+    let DenseLanes {
+        extra,
+        cont,
+        ytmp,
+        t0,
+        h,
+        ..
+    } = w;
+    ytmp[n..dim].copy_from_slice(&y0[n..dim]);
+    for (s, row) in [(13, &R13), (14, &R14), (15, &R15)] {
+        for i in 0..n {
+            let i = opaque(i);
+            let sum = stage_sum(k, extra, dim, row, i);
+            let mut r = [0.0; L];
+            for l in 0..L {
+                r[l] = y0[i][l] + h[l] * sum[l];
+            }
+            ytmp[i] = r;
+        }
+        let mut ts = [0.0; L];
+        for l in 0..L {
+            ts[l] = t0[l] + C[s] * h[l];
+        }
+        let (_, rest) = extra.split_at_mut((s - K_MAIN) * dim);
+        model.rhs_lanes(&ts, &ytmp[..dim], &mut rest[..dim]);
+    }
+    for (r, rd) in RD.iter().enumerate() {
+        for i in 0..n {
+            let i = opaque(i);
+            let sum = stage_sum(k, extra, dim, rd, i);
+            let mut c = [0.0; L];
+            for l in 0..L {
+                c[l] = h[l] * sum[l];
+            }
+            cont[r * dim + i] = c;
+        }
+    }
+}
+
+/// [`build_lanes`] compiled for AVX2 (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn build_lanes_avx2<M: LaneModel<L> + ?Sized, const L: usize>(
+    model: &M,
+    w: &mut DenseLanes<L>,
+    y0: &[[f64; L]],
+    k: &[[f64; L]],
+    dim: usize,
+    n: usize,
+) {
+    build_lanes(model, w, y0, k, dim, n)
+}
+
+/// [`build_lanes`] compiled for AVX-512 (the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn build_lanes_avx512<M: LaneModel<L> + ?Sized, const L: usize>(
+    model: &M,
+    w: &mut DenseLanes<L>,
+    y0: &[[f64; L]],
+    k: &[[f64; L]],
+    dim: usize,
+    n: usize,
+) {
+    build_lanes(model, w, y0, k, dim, n)
 }
 
 impl<M: LaneModel<L> + ?Sized, const L: usize> LaneDense<'_, M, L> {
-    /// Stage `j` of this lane at component `i` (`j ≥ 13`: the dense-output stages).
-    #[inline(always)]
-    fn stage(&self, extra: &[f64], j: usize, i: usize) -> f64 {
-        if j < K_MAIN {
-            self.k[j * self.dim + i][self.lane]
-        } else {
-            extra[(j - K_MAIN) * self.dim + i]
+    /// Build the batch step's dense output over the first `n` components (all lanes).
+    fn build(&self, w: &mut DenseLanes<L>, n: usize) {
+        let (y0, k, dim) = (self.y0, self.k, self.dim);
+        match self.kernels {
+            // SAFETY: `kernels` is only ever set through `Kernels::usable`, which checks that
+            // the running CPU has the copy's features.
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx512 => unsafe { build_lanes_avx512(self.model, w, y0, k, dim, n) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx2 => unsafe { build_lanes_avx2(self.model, w, y0, k, dim, n) },
+            _ => build_lanes(self.model, w, y0, k, dim, n),
         }
-    }
-
-    /// `Σ_m a_m·k_{j_m}` at component `i`, in the row's order.
-    #[inline(always)]
-    fn sum<const N: usize>(&self, extra: &[f64], row: &Row<N>, i: usize) -> f64 {
-        let mut s = row.a[0] * self.stage(extra, row.j[0], i);
-        for m in 1..N {
-            s += row.a[m] * self.stage(extra, row.j[m], i);
-        }
-        s
-    }
-
-    /// The three extra stages and the interpolant's coefficients (the scalar `build`), over
-    /// the lane's first `err_dim` components only: interpolation is component-wise, and those
-    /// components of `f` do not depend on the others (that is what lets the lane follow a
-    /// scalar DOP853 of dimension `err_dim`). The model still gets a whole state, its other
-    /// components taken from the step's start (their derivatives are not used).
-    fn build(&self, w: &mut DenseWork) {
-        let (dim, n, l, h, t0) = (self.dim, self.n, self.lane, self.h, self.t0);
-        let DenseWork {
-            extra, cont, ytmp, ..
-        } = w;
-        for (yt, row) in ytmp[n..dim].iter_mut().zip(&self.y0[n..dim]) {
-            *yt = row[l];
-        }
-        for (s, row) in [(13, &R13), (14, &R14), (15, &R15)] {
-            for (i, yt) in ytmp[..n].iter_mut().enumerate() {
-                *yt = self.y0[i][l] + h * self.sum(extra, row, i);
-            }
-            let e = &mut extra[(s - K_MAIN) * dim..(s - K_MAIN + 1) * dim];
-            self.model.rhs_lane(l, t0 + C[s] * h, &ytmp[..dim], e);
-        }
-        for (r, rd) in RD.iter().enumerate() {
-            for i in 0..n {
-                cont[r * dim + i] = h * self.sum(extra, rd, i);
-            }
-        }
-        w.evals += 3;
-        w.ready = true;
+        w.built = n;
     }
 }
 
@@ -481,10 +592,15 @@ impl<M: LaneModel<L> + ?Sized, const L: usize> DenseOutput for LaneDense<'_, M, 
     /// `min(err_dim, y.len())` components and leaves the rest of `y` untouched.
     fn eval(&self, t: f64, y: &mut [f64]) {
         let mut w = self.work.borrow_mut();
-        if !w.ready {
-            self.build(&mut w);
+        if w.built < self.n {
+            self.build(&mut w, self.n);
         }
-        let (dim, l, h) = (self.dim, self.lane, self.h);
+        let l = self.lane;
+        if !w.charged[l] {
+            w.charged[l] = true;
+            w.evals += 3;
+        }
+        let (dim, h) = (self.dim, self.h);
         let s = (t - self.t0) / h;
         let s1 = 1.0 - s;
         let c = &w.cont[..4 * dim];
@@ -494,7 +610,8 @@ impl<M: LaneModel<L> + ?Sized, const L: usize> DenseOutput for LaneDense<'_, M, 
             let r2 = y1 - y0;
             let r3 = h * k0 - r2;
             let r4 = r2 - h * kf - r3;
-            let conpar = c[i] + s * (c[dim + i] + s1 * (c[2 * dim + i] + s * c[3 * dim + i]));
+            let conpar =
+                c[i][l] + s * (c[dim + i][l] + s1 * (c[2 * dim + i][l] + s * c[3 * dim + i][l]));
             *out = y0 + s * (r2 + s1 * (r3 + s * (r4 + s1 * conpar)));
         }
     }
@@ -528,11 +645,14 @@ impl<const L: usize> Dop853Lanes<L> {
                 f1: vec![0.0; dim],
                 ytmp: vec![0.0; dim],
             },
-            dense: RefCell::new(DenseWork {
-                ready: false,
-                extra: vec![0.0; 3 * dim],
-                cont: vec![0.0; 4 * dim],
-                ytmp: vec![0.0; dim],
+            dense: RefCell::new(DenseLanes {
+                built: 0,
+                charged: [false; L],
+                t0: [0.0; L],
+                h: [0.0; L],
+                extra: vec![[0.0; L]; 3 * dim],
+                cont: vec![[0.0; L]; 4 * dim],
+                ytmp: vec![[0.0; L]; dim],
                 evals: 0,
             }),
             kernels: Kernels::widest(),
@@ -764,9 +884,21 @@ impl<const L: usize> Dop853Lanes<L> {
                 k,
                 dense,
                 h_max,
+                kernels,
                 ..
             } = &mut *self;
             let mut commit = [false; L];
+            {
+                // This step's dense output is not built yet; it starts from each lane's `t`.
+                let d = dense.get_mut();
+                d.built = 0;
+                d.charged = [false; L];
+                d.h = h;
+                for (t0, c) in d.t0.iter_mut().zip(lanes.iter()) {
+                    *t0 = c.t;
+                }
+            }
+            let kernels = *kernels;
             for l in 0..L {
                 if !stepping[l] {
                     continue;
@@ -825,7 +957,6 @@ impl<const L: usize> Dop853Lanes<L> {
                 c.rejected_last = false;
                 c.stats.accepted += 1;
 
-                dense.get_mut().ready = false;
                 {
                     let view = LaneDense {
                         model,
@@ -839,6 +970,7 @@ impl<const L: usize> Dop853Lanes<L> {
                         y1: &y_new[..],
                         k: &k[..],
                         work: &*dense,
+                        kernels,
                     };
                     observer(l, &view);
                 }
