@@ -29,6 +29,8 @@ atol = 1e-8
 "#;
 
 const CHILD_ENV: &str = "GEARSWEEP_KILL_TEST_OUT";
+/// Set for a child that runs the batched analysis (`RunOptions::lanes`).
+const LANES_ENV: &str = "GEARSWEEP_KILL_TEST_LANES";
 
 fn plan() -> Plan {
     Plan::from_text(SPEC, "kill.toml", "kill").expect("valid")
@@ -52,6 +54,7 @@ fn child_process_body() {
         out: Some(PathBuf::from(out)),
         threads: Some(1),
         cancel: Some(cancel),
+        lanes: std::env::var_os(LANES_ENV).is_some(),
         ..Default::default()
     };
     match run_plan(&plan(), &opts) {
@@ -62,17 +65,24 @@ fn child_process_body() {
 }
 
 fn spawn_child(out: &Path) -> Child {
-    Command::new(std::env::current_exe().expect("test binary"))
-        .args([
-            "--exact",
-            "child_process_body",
-            "--nocapture",
-            "--test-threads",
-            "1",
-        ])
-        .env(CHILD_ENV, out)
-        .spawn()
-        .expect("spawn child")
+    spawn_child_with(out, false)
+}
+
+fn spawn_child_with(out: &Path, lanes: bool) -> Child {
+    let mut c = Command::new(std::env::current_exe().expect("test binary"));
+    if lanes {
+        c.env(LANES_ENV, "1");
+    }
+    c.args([
+        "--exact",
+        "child_process_body",
+        "--nocapture",
+        "--test-threads",
+        "1",
+    ])
+    .env(CHILD_ENV, out)
+    .spawn()
+    .expect("spawn child")
 }
 
 fn finished_parts(out: &Path) -> usize {
@@ -141,6 +151,44 @@ fn sigkill_mid_run_then_resume_equals_clean_run() {
         &RunOptions {
             out: Some(cut.clone()),
             resume: true,
+            ..Default::default()
+        },
+    )
+    .expect("resume");
+    assert_eq!(s.chains_reused, kept);
+    assert_eq!(s.chains_reused + s.chains_computed, 24);
+    assert_same_files(&clean, &cut);
+    let _ = (fs::remove_dir_all(&clean), fs::remove_dir_all(&cut));
+}
+
+/// The same with the batched analysis (8 chains in flight per worker): the killed run keeps
+/// the chains it finished, and the batched resume completes the files of the default path.
+#[test]
+fn sigkill_mid_batched_run_then_resume_equals_clean_run() {
+    let p = plan();
+    let (clean, cut) = (tmp("clean-lanes"), tmp("cut-lanes"));
+    run_plan(
+        &p,
+        &RunOptions {
+            out: Some(clean.clone()),
+            ..Default::default()
+        },
+    )
+    .expect("clean");
+
+    let mut child = spawn_child_with(&cut, true);
+    wait_for_parts(&mut child, &cut, 3);
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let kept = finished_parts(&cut);
+    assert!((3..24).contains(&kept), "{kept} chains kept");
+
+    let s = run_plan(
+        &p,
+        &RunOptions {
+            out: Some(cut.clone()),
+            resume: true,
+            lanes: true,
             ..Default::default()
         },
     )
