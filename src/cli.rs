@@ -76,7 +76,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Experimental: analyse 8 points at a time, one per SIMD lane. The same results bit for
-    /// bit; about 10 % faster on independent sweeps today (docs/performance.md, section 3b).
+    /// bit; about 1.2x faster on large independent sweeps (docs/performance.md, section 3b).
     #[arg(long)]
     pub lanes: bool,
 }

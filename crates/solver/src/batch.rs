@@ -17,10 +17,11 @@
 //! depend on which lane a point ran in, next to which other points, or whether it was batched
 //! at all (test `crates/solver/tests/batch.rs`).
 //!
-//! The batch always integrates the state with one tangent vector (28 components per lane): a
-//! lane in its transient or record carries a zero tangent that takes no part in its error norm
-//! (`err_dim` 14), and the plain integration is parked ([`LaneSnapshot`]) while the same lane runs
-//! the Lyapunov integration. Points the batch cannot take — another integrator, more than one
+//! With Lyapunov exponents on, the batch integrates the state with one tangent vector (28
+//! components per lane): a lane in its transient or record carries a zero tangent that takes no
+//! part in its error norm (`err_dim` 14), and the plain integration is parked ([`LaneSnapshot`])
+//! while the same lane runs the Lyapunov integration. Without them it integrates the 14
+//! components of the state alone. Points the batch cannot take — another integrator, more than one
 //! exponent, the dead-zone backlash (switching events), a model whose structure differs from the
 //! batch's (number of harmonics, `f_pv`, support modulation) — are analysed by a scalar
 //! [`Analyzer`] on the spot, with the same result as everywhere else.
@@ -43,7 +44,7 @@ pub const LANES: usize = 8;
 
 /// State dimension of the bevel gear model.
 const N: usize = 14;
-/// The batch's components per lane: the state and one tangent vector.
+/// The batch's components per lane with Lyapunov exponents: the state and one tangent vector.
 const NV: usize = 2 * N;
 
 /// Where a [`LaneAnalyzer`] takes its points from and gives its reports to.
@@ -113,6 +114,8 @@ pub struct LaneAnalyzer {
     rel: f64,
     abs: f64,
     stepper: Dop853Lanes<LANES>,
+    /// Components per lane: `NV` with Lyapunov exponents, `N` without.
+    nv: usize,
     model: Option<BevelLanes<LANES>>,
     lanes: Vec<Lane>,
     /// Reports of lanes that finished during the last batch call, handed out afterwards.
@@ -161,6 +164,7 @@ impl LaneAnalyzer {
         };
         let samples = s.record_periods as usize * s.samples_per_period as usize;
         let block = s.transient_block as usize * N;
+        let nv = if s.lyapunov { NV } else { N };
         let mut lanes = Vec::with_capacity(LANES);
         for _ in 0..LANES {
             let period = 1.0;
@@ -173,7 +177,7 @@ impl LaneAnalyzer {
                 periodic_only: false,
                 lyapunov_stats: Stats::default(),
                 run_stats: Stats::default(),
-                main: LaneSnapshot::new(NV),
+                main: LaneSnapshot::new(nv),
                 parked: false,
                 main_stats: Stats::default(),
                 previous: Vec::with_capacity(block),
@@ -186,7 +190,7 @@ impl LaneAnalyzer {
                 long: (s.lyapunov && s.lyapunov_extend > 1).then(|| {
                     Benettin::new(&ls(s.lyapunov_block_periods * s.lyapunov_extend), N, 1)
                 }),
-                tangent: vec![0.0; NV],
+                tangent: vec![0.0; nv],
                 model: None,
             });
         }
@@ -195,15 +199,16 @@ impl LaneAnalyzer {
             integration: *integration,
             rel: s.period_factor * integration.rtol,
             abs: s.period_factor * integration.atol,
-            stepper: Dop853Lanes::new(integration, NV),
+            stepper: Dop853Lanes::new(integration, nv),
+            nv,
             model: None,
             lanes,
             done: (0..LANES).map(|_| None).collect(),
             exhausted: [false; LANES],
             spectrum: Spectrum::new(samples)?,
             peaks: Vec::with_capacity(s.spectrum_peaks),
-            y: vec![0.0; NV],
-            f: vec![0.0; NV],
+            y: vec![0.0; nv],
+            f: vec![0.0; nv],
             scalar: Some((N, 0, check)),
             batched: 0,
             unbatched: 0,
@@ -271,7 +276,7 @@ impl LaneAnalyzer {
             let placed = fits
                 && match self.model.as_mut() {
                     Some(m) => m.set_lane(l, &gear).is_ok(),
-                    None => match BevelLanes::new(&gear, true) {
+                    None => match BevelLanes::new(&gear, self.nv == NV) {
                         Ok(m) => {
                             self.model = Some(m);
                             true

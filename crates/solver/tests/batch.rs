@@ -202,3 +202,21 @@ fn a_failing_lane_fails_alone() {
         "only the far start runs out of steps"
     );
 }
+
+/// Without Lyapunov exponents the batch integrates the 14 state components alone; the reports
+/// still equal the scalar ones.
+#[test]
+fn without_lyapunov_exponents_the_reports_equal_the_scalar_ones() {
+    let (mut settings, integration) = quick();
+    settings.lyapunov = false;
+    let points: Vec<_> = (0..LANES + 5)
+        .map(|i| (paper_at(1.5 + i as f64 / (LANES + 4) as f64), vec![0.0; 14]))
+        .collect();
+    let want = scalar_reports(&points, &settings, &integration);
+    let (got, _, (batched, _)) = batched_reports(&points, &settings, &integration);
+    assert_eq!(batched, points.len() as u64);
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(text(g), text(w), "point {i}");
+        assert!(w.lyapunov_max.is_nan());
+    }
+}

@@ -53,7 +53,7 @@ pub struct RunOptions {
     /// splits a long sweep into sessions, and lets tests interrupt at a known point.
     pub max_chains: Option<usize>,
     /// Analyse the points in SIMD-lane batches ([`gearsweep_solver::batch`]) where the settings
-    /// allow it: the same rows bit for bit, about 10 % faster on independent sweeps today
+    /// allow it: the same rows bit for bit, about 1.2× faster on large independent sweeps
     /// (`docs/performance.md`, section 3b); experimental, so off by default.
     pub lanes: bool,
 }
