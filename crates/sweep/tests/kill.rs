@@ -122,10 +122,12 @@ fn assert_same_files(a: &Path, b: &Path) {
     }
 }
 
-#[test]
-fn sigkill_mid_run_then_resume_equals_clean_run() {
+/// A clean default run; a child killed (SIGKILL) after 3 finished chains; the resumed run must
+/// keep what the child finished and end with the clean run's bytes. `lanes`: the child and the
+/// resume use the batched analysis (8 chains in flight per worker).
+fn kill_then_resume(name: &str, lanes: bool) {
     let p = plan();
-    let (clean, cut) = (tmp("clean"), tmp("cut"));
+    let (clean, cut) = (tmp(&format!("clean-{name}")), tmp(&format!("cut-{name}")));
     run_plan(
         &p,
         &RunOptions {
@@ -135,7 +137,7 @@ fn sigkill_mid_run_then_resume_equals_clean_run() {
     )
     .expect("clean");
 
-    let mut child = spawn_child(&cut);
+    let mut child = spawn_child_with(&cut, lanes);
     wait_for_parts(&mut child, &cut, 3);
     child.kill().expect("SIGKILL");
     child.wait().expect("reaped");
@@ -151,6 +153,7 @@ fn sigkill_mid_run_then_resume_equals_clean_run() {
         &RunOptions {
             out: Some(cut.clone()),
             resume: true,
+            lanes,
             ..Default::default()
         },
     )
@@ -161,42 +164,14 @@ fn sigkill_mid_run_then_resume_equals_clean_run() {
     let _ = (fs::remove_dir_all(&clean), fs::remove_dir_all(&cut));
 }
 
-/// The same with the batched analysis (8 chains in flight per worker): the killed run keeps
-/// the chains it finished, and the batched resume completes the files of the default path.
+#[test]
+fn sigkill_mid_run_then_resume_equals_clean_run() {
+    kill_then_resume("scalar", false);
+}
+
 #[test]
 fn sigkill_mid_batched_run_then_resume_equals_clean_run() {
-    let p = plan();
-    let (clean, cut) = (tmp("clean-lanes"), tmp("cut-lanes"));
-    run_plan(
-        &p,
-        &RunOptions {
-            out: Some(clean.clone()),
-            ..Default::default()
-        },
-    )
-    .expect("clean");
-
-    let mut child = spawn_child_with(&cut, true);
-    wait_for_parts(&mut child, &cut, 3);
-    child.kill().expect("SIGKILL");
-    child.wait().expect("reaped");
-    let kept = finished_parts(&cut);
-    assert!((3..24).contains(&kept), "{kept} chains kept");
-
-    let s = run_plan(
-        &p,
-        &RunOptions {
-            out: Some(cut.clone()),
-            resume: true,
-            lanes: true,
-            ..Default::default()
-        },
-    )
-    .expect("resume");
-    assert_eq!(s.chains_reused, kept);
-    assert_eq!(s.chains_reused + s.chains_computed, 24);
-    assert_same_files(&clean, &cut);
-    let _ = (fs::remove_dir_all(&clean), fs::remove_dir_all(&cut));
+    kill_then_resume("lanes", true);
 }
 
 #[test]
