@@ -252,15 +252,15 @@ pub mod tableau {
 use tableau::{A, BHH, B_ROW, C, D, E5, STAGES};
 
 /// Safety factor of the step-size proposal.
-pub(crate) const SAFETY: f64 = 0.9;
+const SAFETY: f64 = 0.9;
 /// PI stabilisation exponent (Hairer's `beta`).
-pub(crate) const BETA: f64 = 0.04;
+const BETA: f64 = 0.04;
 /// Exponent of the current error in the proposal.
 pub(crate) const EXPO: f64 = 1.0 / 8.0 - BETA * 0.2;
 /// Smallest ratio `h_new / h`.
-pub(crate) const FAC_MIN: f64 = 0.333;
+const FAC_MIN: f64 = 0.333;
 /// Largest ratio `h_new / h`.
-pub(crate) const FAC_MAX: f64 = 6.0;
+const FAC_MAX: f64 = 6.0;
 /// Floor of the remembered error (keeps the PI term bounded after tiny errors).
 pub(crate) const ERR_OLD_MIN: f64 = 1e-4;
 /// A step is too small when `0.1·h ≤ UROUND·|t|` (Hairer's test).
@@ -635,6 +635,96 @@ impl<M: Model + ?Sized> StepDense<'_, M> {
     }
 }
 
+/// The step control shared by [`Dop853`] and the lane batch ([`super::lanes`]), so that the two
+/// cannot drift apart: after a rejected step of size `h` with `fac_err = err^EXPO`, the step to
+/// try next (shrink at most threefold, no PI memory update).
+#[inline(always)]
+pub(crate) fn rejected_proposal(h: f64, fac_err: f64) -> f64 {
+    h / (1.0 / FAC_MIN).min(fac_err / SAFETY)
+}
+
+/// After an accepted step of size `h` with error `err` (`fac_err = err^EXPO`): the next proposal
+/// and the new PI memory. `landing`: the step was shortened to land on a requested time
+/// (`h < h_prop`); then the next one tries at least the proposal from before, and the shortened
+/// step's (small) error stays out of the PI memory, which keeps that of the last full step.
+/// Remembering it disturbed the following steps: on the paper model at ω_h = 1.5 sampled every
+/// period, 3 of 18 attempts per period were rejected against 1.9 of 16.4 in one call (test
+/// `landing_on_section_times_keeps_the_step_sequence`, tests/integrators.rs).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn accepted_proposal(
+    h: f64,
+    err: f64,
+    fac_err: f64,
+    h_prop: f64,
+    err_old: f64,
+    rejected_last: bool,
+    landing: bool,
+    h_max: f64,
+) -> (f64, f64) {
+    let fac = (fac_err / err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+    if landing {
+        ((h / fac).min(h_max).max(h_prop), err_old)
+    } else {
+        let mut h_next = (h / fac).min(h_max);
+        if rejected_last {
+            h_next = h_next.min(h);
+        }
+        (h_next, err.max(ERR_OLD_MIN))
+    }
+}
+
+/// Hairer's initial step, first half: the trial `h` with `h·|f| ≈ 0.01·|y|` in the scaled norm
+/// (capped by `h_max`), and `|f|²` in that norm, over the components of `y` and `f0`.
+pub(crate) fn initial_trial(y: &[f64], f0: &[f64], atol: f64, rtol: f64, h_max: f64) -> (f64, f64) {
+    let mut dnf = 0.0;
+    let mut dny = 0.0;
+    for (&yi, &fi) in y.iter().zip(f0) {
+        let sk = atol + rtol * yi.abs();
+        dnf += (fi / sk).powi(2);
+        dny += (yi / sk).powi(2);
+    }
+    let h = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        (dny / dnf).sqrt() * 0.01
+    };
+    (h.min(h_max), dnf)
+}
+
+/// Hairer's initial step, second half: from `f1 = f(t + h, y + h·f0)` of the trial `h`, the step
+/// with `h^8 · max(|f|, |f'|) ≈ 0.01`, over the components of `y`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn initial_choice(
+    y: &[f64],
+    f0: &[f64],
+    f1: &[f64],
+    h: f64,
+    dnf: f64,
+    atol: f64,
+    rtol: f64,
+    h_max: f64,
+) -> f64 {
+    let mut der2 = 0.0;
+    for i in 0..y.len() {
+        let sk = atol + rtol * y[i].abs();
+        der2 += ((f1[i] - f0[i]) / sk).powi(2);
+    }
+    let der2 = der2.sqrt() / h;
+    let der12 = der2.max(dnf.sqrt());
+    let h1 = if der12.is_finite() && der12 > 1e-15 {
+        (0.01 / der12).powf(1.0 / 8.0)
+    } else {
+        (h * 1e-3).max(1e-6)
+    };
+    let h = (100.0 * h).min(h1).min(h_max);
+    if h.is_finite() && h > 0.0 {
+        h
+    } else {
+        1e-6_f64.min(h_max)
+    }
+}
+
 /// Outcome of one step attempt.
 struct Trial {
     err: f64,
@@ -722,43 +812,15 @@ impl Dop853 {
         }
         let (f0, rest) = self.k.split_at_mut(self.stride);
         let (f0, f1) = (&f0[..dim], &mut rest[..dim]);
-        let mut dnf = 0.0;
-        let mut dny = 0.0;
-        for (&yi, &fi) in self.y[..dim].iter().zip(f0.iter()) {
-            let sk = self.atol + self.rtol * yi.abs();
-            dnf += (fi / sk).powi(2);
-            dny += (yi / sk).powi(2);
-        }
-        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
-            1e-6
-        } else {
-            (dny / dnf).sqrt() * 0.01
-        };
-        h = h.min(self.h_max);
+        let (atol, rtol, h_max) = (self.atol, self.rtol, self.h_max);
+        let (h, dnf) = initial_trial(&self.y[..dim], f0, atol, rtol, h_max);
         for ((yt, &yi), &fi) in self.ytmp.iter_mut().zip(&self.y).zip(f0.iter()) {
             *yt = yi + h * fi;
         }
         let sides = self.freeze.then_some(&self.sides[..]);
         stage_rhs(model, sides, self.t + h, &self.ytmp[..dim], f1);
         self.stats.rhs_evals += 1;
-        let mut der2 = 0.0;
-        for i in 0..dim {
-            let sk = self.atol + self.rtol * self.y[i].abs();
-            der2 += ((f1[i] - f0[i]) / sk).powi(2);
-        }
-        let der2 = der2.sqrt() / h;
-        let der12 = der2.max(dnf.sqrt());
-        let h1 = if der12.is_finite() && der12 > 1e-15 {
-            (0.01 / der12).powf(1.0 / 8.0)
-        } else {
-            (h * 1e-3).max(1e-6)
-        };
-        let h = (100.0 * h).min(h1).min(self.h_max);
-        if h.is_finite() && h > 0.0 {
-            h
-        } else {
-            1e-6_f64.min(self.h_max)
-        }
+        initial_choice(&self.y[..dim], f0, f1, h, dnf, atol, rtol, h_max)
     }
 
     /// One step of size `h` from `(t, y)`: stages 1..11, `y_new`, and the error estimate.
@@ -973,7 +1035,7 @@ impl Dop853 {
             if err > 1.0 {
                 // Rejected: shrink (at most threefold), no PI memory update.
                 self.stats.rejected += 1;
-                self.h_prop = h / (1.0 / FAC_MIN).min(fac_err / SAFETY);
+                self.h_prop = rejected_proposal(h, fac_err);
                 self.rejected_last = true;
                 continue;
             }
@@ -992,24 +1054,17 @@ impl Dop853 {
                 // The proposal from before the event: a step shortened to end on a surface says
                 // little about the right step size.
                 before_event
-            } else if clipped && h < self.h_prop {
-                // A step shortened to land on `t_end`: the next one tries at least the proposal
-                // from before, and the shortened step's (small) error stays out of the PI memory,
-                // which keeps that of the last full step. Remembering it disturbed the following
-                // steps: on the paper model at ω_h = 1.5 sampled every period, 3 of 18 attempts
-                // per period were rejected against 1.9 of 16.4 in one call (test
-                // `landing_on_section_times_keeps_the_step_sequence`, tests/integrators.rs).
-                let fac = (fac_err / self.err_old.powf(BETA) / SAFETY)
-                    .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                ((h / fac).min(self.h_max).max(self.h_prop), self.err_old)
             } else {
-                let fac = (fac_err / self.err_old.powf(BETA) / SAFETY)
-                    .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                let mut h_next = (h / fac).min(self.h_max);
-                if self.rejected_last {
-                    h_next = h_next.min(h);
-                }
-                (h_next, err.max(ERR_OLD_MIN))
+                accepted_proposal(
+                    h,
+                    err,
+                    fac_err,
+                    self.h_prop,
+                    self.err_old,
+                    self.rejected_last,
+                    clipped && h < self.h_prop,
+                    self.h_max,
+                )
             };
             if self.events.is_active() {
                 let view = StepDense {

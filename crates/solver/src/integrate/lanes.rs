@@ -47,9 +47,9 @@ use std::cell::RefCell;
 
 use super::dop853::tableau::{C, STAGES};
 use super::dop853::{
-    Row, BETA, ERR_OLD_MIN, EXPO, FAC_MAX, FAC_MIN, K_FSAL, K_MAIN, LAND_STRETCH,
-    MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3, R4, R5, R6, R7, R8, R9, RB, RBHH,
-    RD, RE5, SAFETY, UROUND,
+    accepted_proposal, initial_choice, initial_trial, rejected_proposal, Row, ERR_OLD_MIN, EXPO,
+    K_FSAL, K_MAIN, LAND_STRETCH, MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3, R4,
+    R5, R6, R7, R8, R9, RB, RBHH, RD, RE5, UROUND,
 };
 use super::{DenseOutput, Settings, Stats, StopReason};
 use crate::model::LaneModel;
@@ -924,7 +924,7 @@ impl<const L: usize> Dop853Lanes<L> {
                 let fac_err = err.powf(EXPO);
                 if err > 1.0 {
                     c.stats.rejected += 1;
-                    c.h_prop = hl / (1.0 / FAC_MIN).min(fac_err / SAFETY);
+                    c.h_prop = rejected_proposal(hl, fac_err);
                     c.rejected_last = true;
                     continue;
                 }
@@ -937,21 +937,16 @@ impl<const L: usize> Dop853Lanes<L> {
                     stopped = true;
                     continue;
                 }
-                let (h_next, err_old) = if clipped[l] && hl < c.h_prop {
-                    // A landing step keeps the previous proposal and the PI memory (see
-                    // `Dop853::advance`).
-                    let fac = (fac_err / c.err_old.powf(BETA) / SAFETY)
-                        .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                    ((hl / fac).min(*h_max).max(c.h_prop), c.err_old)
-                } else {
-                    let fac = (fac_err / c.err_old.powf(BETA) / SAFETY)
-                        .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                    let mut h_next = (hl / fac).min(*h_max);
-                    if c.rejected_last {
-                        h_next = h_next.min(hl);
-                    }
-                    (h_next, err.max(ERR_OLD_MIN))
-                };
+                let (h_next, err_old) = accepted_proposal(
+                    hl,
+                    err,
+                    fac_err,
+                    c.h_prop,
+                    c.err_old,
+                    c.rejected_last,
+                    clipped[l] && hl < c.h_prop,
+                    *h_max,
+                );
                 c.h_prop = h_next;
                 c.err_old = err_old;
                 c.rejected_last = false;
@@ -1074,42 +1069,22 @@ impl<const L: usize> Dop853Lanes<L> {
         }
         let c = &mut self.lanes[l];
         let ed = c.err_dim;
-        let mut dnf = 0.0;
-        let mut dny = 0.0;
-        for (&yi, &fi) in v.y[..ed].iter().zip(&v.f0[..ed]) {
-            let sk = atol + rtol * yi.abs();
-            dnf += (fi / sk).powi(2);
-            dny += (yi / sk).powi(2);
-        }
-        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
-            1e-6
-        } else {
-            (dny / dnf).sqrt() * 0.01
-        };
-        h = h.min(h_max);
+        let (h, dnf) = initial_trial(&v.y[..ed], &v.f0[..ed], atol, rtol, h_max);
         for ((yt, &yi), &fi) in v.ytmp.iter_mut().zip(&v.y).zip(&v.f0) {
             *yt = yi + h * fi;
         }
         model.rhs_lane(l, c.t + h, &v.ytmp, &mut v.f1);
         c.stats.rhs_evals += 1;
-        let mut der2 = 0.0;
-        for i in 0..ed {
-            let sk = atol + rtol * v.y[i].abs();
-            der2 += ((v.f1[i] - v.f0[i]) / sk).powi(2);
-        }
-        let der2 = der2.sqrt() / h;
-        let der12 = der2.max(dnf.sqrt());
-        let h1 = if der12.is_finite() && der12 > 1e-15 {
-            (0.01 / der12).powf(1.0 / 8.0)
-        } else {
-            (h * 1e-3).max(1e-6)
-        };
-        let h = (100.0 * h).min(h1).min(h_max);
-        if h.is_finite() && h > 0.0 {
-            h
-        } else {
-            1e-6_f64.min(h_max)
-        }
+        initial_choice(
+            &v.y[..ed],
+            &v.f0[..ed],
+            &v.f1[..ed],
+            h,
+            dnf,
+            atol,
+            rtol,
+            h_max,
+        )
     }
 
     /// One step of per-lane size `h` from every lane's `(t, y)`: stages 1..11, `y_new`, the
