@@ -75,10 +75,13 @@ pub struct RunArgs {
     /// No progress bar or log lines.
     #[arg(long)]
     pub quiet: bool,
-    /// Experimental: analyse 8 points at a time, one per SIMD lane. The same results bit for
-    /// bit; about 1.2x faster on large independent sweeps (docs/performance.md, section 3b).
-    #[arg(long)]
-    pub lanes: bool,
+    /// Analyse 8 points at a time, one per SIMD lane: auto (the default) when there are at
+    /// least 4 chains per lane and thread, on, or off. The same results bit for bit either
+    /// way; about 1.2x faster on large independent sweeps (docs/performance.md, section 3b).
+    /// A bare `--lanes` means on.
+    #[arg(long, value_name = "auto|on|off", default_value = "auto", num_args = 0..=1,
+          default_missing_value = "on", value_parser = gearsweep_sweep::Lanes::parse)]
+    pub lanes: gearsweep_sweep::Lanes,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {

@@ -90,6 +90,7 @@ fn bad_input_is_a_clear_error_not_a_panic() {
             "physical",
         ),
         (&["validate", "no/such/spec.toml"], "spec.toml"),
+        (&["run", "--lanes", "maybe"], "expected auto, on or off"),
     ];
     for (args, needle) in cases {
         let (code, out, err) = gearsweep(args);
@@ -142,4 +143,45 @@ fn point_in_physical_units() {
     let want = std::f64::consts::PI * z1 * 3000.0 / 30.0 / omega_n;
     let got = v["omega_h"].as_f64().unwrap();
     assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+}
+
+/// `run --lanes on|off|auto` and a bare `--lanes`: the same bytes, and the summary says which
+/// path ran (`auto` batches only from 4 chains per lane and thread: not these 9 chains).
+#[test]
+fn run_lanes_modes_write_the_same_files() {
+    let dir = std::env::temp_dir().join(format!("gearsweep-cli-lanes-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("small.toml");
+    std::fs::write(
+        &spec,
+        "[[axis]]\nname = \"omega_h\"\nlinspace = [1.5, 2.5, 9]\n\
+         [analysis]\ntransient_block = 4\nmax_transient_periods = 16\nrecord_periods = 8\n\
+         p_max = 4\nlyapunov_blocks = 2\nlyapunov_block_periods = 2\n\
+         [integrator]\nrtol = 1e-6\natol = 1e-6\n",
+    )
+    .unwrap();
+    let spec = spec.to_str().unwrap();
+    let mut files = Vec::new();
+    for (mode, batched) in [
+        (&["--lanes", "off"][..], false),
+        (&["--lanes", "on"][..], true),
+        (&["--lanes"][..], true),
+        (&[][..], false),
+    ] {
+        let out = dir.join(format!("out{}", files.len()));
+        let out_s = out.to_str().unwrap();
+        let mut args = vec!["run", spec, "--out", out_s, "--quiet", "--threads", "2"];
+        args.extend_from_slice(mode);
+        let (code, stdout, err) = gearsweep(&args);
+        assert_eq!(code, 0, "{mode:?}: {err}");
+        assert_eq!(
+            stdout.contains("in SIMD-lane batches"),
+            batched,
+            "{mode:?}: {stdout}"
+        );
+        files.push(std::fs::read(out.join("regimes.parquet")).unwrap());
+    }
+    assert!(files.windows(2).all(|w| w[0] == w[1]));
+    let _ = std::fs::remove_dir_all(&dir);
 }

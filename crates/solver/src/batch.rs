@@ -1,30 +1,55 @@
-//! Batched analysis: [`LANES`] operating points of the bevel gear model at once, one per SIMD
-//! lane, with exactly the numbers [`Analyzer::analyze`] gives each of them alone.
+//! Batched analysis: operating points of the bevel gear model analysed [`LANES`] at a time, one
+//! per SIMD lane, with exactly the numbers [`Analyzer::analyze`] gives each of them alone.
 //!
 //! One point's DOP853 step is a dependency chain (stage s needs f of stage s − 1), so a single
 //! point keeps a fraction of a core's vector units busy (`docs/performance.md`, section 3).
-//! [`LaneAnalyzer`] runs the same analysis for up to `LANES` points in lockstep: their states
-//! live component-major in one [`Dop853Lanes`] batch (the model evaluated for all lanes by
-//! [`BevelLanes`]), and each lane walks through the phases of [`Analyzer::analyze`] — transient
-//! blocks, record, Lyapunov run (and its longer repeat), the retried transient — as a small
-//! state machine. A lane whose point is finished takes the next point from a [`PointSource`]
-//! at once, so lanes do not wait for each other.
+//! [`LaneAnalyzer`] runs the same analysis for many points in lockstep: their states live
+//! component-major in a [`Dop853Lanes`] batch (the model evaluated for all lanes by
+//! [`BevelLanes`]), and each point walks through the phases of [`Analyzer::analyze`] —
+//! transient blocks, record, Lyapunov run (and its longer repeat), the retried transient — as a
+//! small state machine.
+//!
+//! **Two batches.** With Lyapunov exponents on, a point's transient and record integrate the 14
+//! state components, its Lyapunov run 28 (the state and one tangent vector). One batch of 28
+//! would make a lane in its transient or record, more than half of a point's steps, carry a
+//! tangent it does not use: a 14-component lane-step costs about 261 ns, a 28-component one
+//! about 465 ns (`cargo bench --bench lanes`, AVX-512 copy). So the analyzer owns a *plain*
+//! batch of 14 components for transients and records and a *variational* batch of 28 for the
+//! Lyapunov runs; without Lyapunov exponents only the plain batch exists.
+//!
+//! **Points, not lanes.** Up to [`POINTS`] points are in flight, each in a *slot* (its analysis
+//! state and buffers, allocated once); a point holds a lane only while it integrates:
+//! - a new point starts in a free plain lane;
+//! - at the end of its record it parks its plain integration ([`LaneSnapshot`], lane-agnostic:
+//!   the integrator's per-lane control, state and `k_0`, no lane index), frees the plain lane
+//!   and queues for a variational lane;
+//! - the retried transient after a Lyapunov run frees the variational lane and queues for a
+//!   plain lane, where the snapshot is restored (into whichever plain lane is free).
+//!
+//! Each round places the queued points (first in, first out; before any new point), refills
+//! free plain lanes from the [`PointSource`] while slots are free, then runs *one* batch until
+//! one of its lanes stops: the batch with more occupied lanes (ties alternate), never an empty
+//! one. This cannot deadlock: a point queues for a batch only when all its lanes are occupied,
+//! and occupied lanes always have a request, so the batch a point waits for is non-empty and
+//! runs whenever the other is not fuller, and the other cannot stay fuller for ever: each of its
+//! points leaves it after finitely many runs (budgets of transient, record, Lyapunov intervals
+//! and steps per request), and the only way to keep the plain batch full without feeding the
+//! variational one is a stream of points that fail before their Lyapunov run, which the finite
+//! source ends. With all `POINTS` slots taken, the plain batch cannot be refilled, so the
+//! variational batch (full, with its queue behind it) runs and drains.
 //!
 //! **Same numbers.** Every lane follows its own step sequence bit for bit as the scalar
-//! integrator would (the promise of [`Dop853Lanes`] and [`BevelLanes`]), and the judgements
-//! between integrations are the scalar analysis's own code ([`crate::classify`]'s `Evidence`,
-//! [`crate::section`]'s `StrobeRun`, [`crate::lyapunov`]'s `Benettin`). So a report does not
-//! depend on which lane a point ran in, next to which other points, or whether it was batched
-//! at all (test `crates/solver/tests/batch.rs`).
-//!
-//! With Lyapunov exponents on, the batch integrates the state with one tangent vector (28
-//! components per lane): a lane in its transient or record carries a zero tangent that takes no
-//! part in its error norm (`err_dim` 14), and the plain integration is parked ([`LaneSnapshot`])
-//! while the same lane runs the Lyapunov integration. Without them it integrates the 14
-//! components of the state alone. Points the batch cannot take — another integrator, more than one
-//! exponent, the dead-zone backlash (switching events), a model whose structure differs from the
-//! batch's (number of harmonics, `f_pv`, support modulation) — are analysed by a scalar
-//! [`Analyzer`] on the spot, with the same result as everywhere else.
+//! integrator would (the promise of [`Dop853Lanes`] and [`BevelLanes`]; a parked integration
+//! continues exactly, in any lane), and the judgements between integrations are the scalar
+//! analysis's own code ([`crate::classify`]'s `Evidence`, [`crate::section`]'s `StrobeRun`,
+//! [`crate::lyapunov`]'s `Benettin`). So a report does not depend on which lanes a point ran
+//! in, next to which other points, when it waited, or whether it was batched at all (test
+//! `crates/solver/tests/batch.rs`). Points the batch cannot take — another integrator, more
+//! than one exponent, the dead-zone backlash (switching events), a model whose structure
+//! differs from the batch's (number of harmonics, `f_pv`, support modulation) — are analysed
+//! by a scalar [`Analyzer`] on the spot, with the same result as everywhere else.
+
+use std::collections::VecDeque;
 
 use crate::classify::{
     check_stretch, AnalysisError, AnalysisSettings, Analyzer, Evidence, Failure,
@@ -39,22 +64,30 @@ use crate::report::{PointReport, Regime, SpectralPeak};
 use crate::section::{Strobe, StrobeRun, TimeSeries};
 use crate::spectrum::Spectrum;
 
-/// Points per batch: one AVX-512 register of doubles.
+/// Lanes per batch: one AVX-512 register of doubles.
 pub const LANES: usize = 8;
+
+/// Points a [`LaneAnalyzer`] holds in flight (its slots): a plain batch's worth, a variational
+/// batch's worth, and as many waiting for a lane, so that neither batch runs short of points
+/// while the other's are moving over.
+pub const POINTS: usize = 3 * LANES;
 
 /// State dimension of the bevel gear model.
 const N: usize = 14;
-/// The batch's components per lane with Lyapunov exponents: the state and one tangent vector.
+/// The variational batch's components per lane: the state and one tangent vector.
 const NV: usize = 2 * N;
 
 /// Where a [`LaneAnalyzer`] takes its points from and gives its reports to.
 pub trait PointSource {
-    /// The next point for `lane`: its model and initial state (at τ = 0), or `None` when no
-    /// work is left for that lane. Called again for the same lane right after
-    /// [`PointSource::finished`], so a continuation can keep a chain of points on one lane.
-    fn next(&mut self, lane: usize) -> Option<(BevelGear, Vec<f64>)>;
-    /// The report of the point `lane` last took.
-    fn finished(&mut self, lane: usize, report: PointReport);
+    /// The next point for point slot `slot` (`0..POINTS`): its model and initial state (at
+    /// τ = 0), or `None` when no work is left for that slot (it is not asked again in this
+    /// [`LaneAnalyzer::run`]). A slot is asked again after its [`PointSource::finished`] (as
+    /// soon as a plain lane is free, before any slot that has not had a point yet), and `run`
+    /// returns only once every slot has answered `None`, so a continuation can keep a chain of
+    /// points on one slot and always sees its end.
+    fn next(&mut self, slot: usize) -> Option<(BevelGear, Vec<f64>)>;
+    /// The report of the point `slot` last took.
+    fn finished(&mut self, slot: usize, report: PointReport);
 }
 
 /// Whether points analysed with these settings can be batched at all.
@@ -62,7 +95,44 @@ pub fn batchable(settings: &AnalysisSettings, integration: &Settings) -> bool {
     integration.method == Method::Dop853 && (!settings.lyapunov || settings.lyapunov_exponents == 1)
 }
 
-/// Where a lane is in the analysis of its point.
+/// What one batch did: counted from its lanes' step attempts (accepted + rejected steps).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BatchCounters {
+    /// Calls of the batch's `run` (each until one of its lanes stops).
+    pub runs: u64,
+    /// Vector steps: attempts of the whole batch (in one `run` every running lane attempts
+    /// every step, so this is the largest lane count of each run, summed).
+    pub steps: u64,
+    /// Lane-steps: attempts summed over the lanes.
+    pub lane_steps: u64,
+}
+
+impl BatchCounters {
+    /// Running lanes per vector step (`LANES` at best); NaN before any step.
+    pub fn occupancy(&self) -> f64 {
+        self.lane_steps as f64 / self.steps as f64
+    }
+}
+
+/// What the scheduling of a [`LaneAnalyzer`] did, summed over its runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LaneCounters {
+    /// The batch of 14 components (transients and records).
+    pub plain: BatchCounters,
+    /// The batch of 28 components (Lyapunov runs).
+    pub variational: BatchCounters,
+    /// Points that queued for a variational lane and waited through at least one batch run.
+    pub waited_variational: u64,
+    /// Points that queued for a plain lane (the retried transient) and waited through at
+    /// least one batch run.
+    pub waited_plain: u64,
+    /// Parked plain integrations restored into a plain lane after a Lyapunov run.
+    pub returns: u64,
+    /// Restores into another plain lane than the one the integration was parked from.
+    pub moved_returns: u64,
+}
+
+/// Where a slot's point is in its analysis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     Idle,
@@ -77,9 +147,22 @@ enum Phase {
     },
 }
 
-/// One lane's analysis state and buffers (allocated once per lane, reused for every point).
-struct Lane {
+/// Which lane a slot's point holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Place {
+    /// No point, or a point queued for a lane (a transient for a plain one, a Lyapunov run for
+    /// a variational one).
+    Off,
+    Plain(usize),
+    Variational(usize),
+}
+
+/// One point slot's analysis state and buffers (allocated once, reused for every point).
+struct Slot {
     phase: Phase,
+    place: Place,
+    /// The slot waited through a batch run in its current queue.
+    waited: bool,
     report: PointReport,
     strobe: Strobe,
     run: Option<StrobeRun>,
@@ -88,9 +171,11 @@ struct Lane {
     /// Counters of the Lyapunov runs of this point, and of the run in progress.
     lyapunov_stats: Stats,
     run_stats: Stats,
-    /// The plain integration, parked while the lane runs a Lyapunov integration.
+    /// The plain integration, parked while the point runs a Lyapunov integration.
     main: LaneSnapshot,
     parked: bool,
+    /// The plain lane the integration was parked from.
+    parked_from: usize,
     /// The parked integration's counters.
     main_stats: Stats,
     previous: Vec<f64>,
@@ -102,25 +187,93 @@ struct Lane {
     long: Option<Benettin>,
     /// State and tangent of the Lyapunov run.
     tangent: Vec<f64>,
-    /// The point's model (for the record's judgements).
+    /// The point's model (for the record's judgements, and for the lanes it moves to).
     model: Option<BevelGear>,
 }
 
+/// One batch of lanes and which slot occupies each lane.
+struct Batch {
+    stepper: Dop853Lanes<LANES>,
+    model: Option<BevelLanes<LANES>>,
+    owner: [Option<usize>; LANES],
+    counters: BatchCounters,
+}
+
+impl Batch {
+    fn new(integration: &Settings, dim: usize) -> Self {
+        Batch {
+            stepper: Dop853Lanes::new(integration, dim),
+            model: None,
+            owner: [None; LANES],
+            counters: BatchCounters::default(),
+        }
+    }
+
+    fn free_lane(&self) -> Option<usize> {
+        self.owner.iter().position(|o| o.is_none())
+    }
+
+    fn occupied(&self) -> usize {
+        self.owner.iter().filter(|o| o.is_some()).count()
+    }
+
+    /// Put `gear` into lane `l` of the model, building the model on first use.
+    fn set_model(&mut self, l: usize, gear: &BevelGear, tangent: bool) -> bool {
+        match self.model.as_mut() {
+            Some(m) => m.set_lane(l, gear).is_ok(),
+            None => match BevelLanes::new(gear, tangent) {
+                Ok(m) => {
+                    self.model = Some(m);
+                    true
+                }
+                Err(_) => false,
+            },
+        }
+    }
+
+    /// Step attempts of every lane so far (to count a run's steps).
+    fn attempts(&self) -> [u64; LANES] {
+        std::array::from_fn(|l| {
+            let s = self.stepper.stats(l);
+            s.accepted + s.rejected
+        })
+    }
+
+    /// Count one run from the attempts before it.
+    fn count(&mut self, before: &[u64; LANES]) {
+        let after = self.attempts();
+        let mut most = 0;
+        for (a, b) in after.iter().zip(before) {
+            let d = a.saturating_sub(*b);
+            self.counters.lane_steps += d;
+            most = most.max(d);
+        }
+        self.counters.steps += most;
+        self.counters.runs += 1;
+    }
+}
+
 /// The batched analysis with all its scratch: build once per worker, feed it points through a
-/// [`PointSource`].
+/// [`PointSource`]. See the module docs for how points move between its two batches and why.
 pub struct LaneAnalyzer {
     settings: AnalysisSettings,
     integration: Settings,
     rel: f64,
     abs: f64,
-    stepper: Dop853Lanes<LANES>,
-    /// Components per lane: `NV` with Lyapunov exponents, `N` without.
-    nv: usize,
-    model: Option<BevelLanes<LANES>>,
-    lanes: Vec<Lane>,
-    /// Reports of lanes that finished during the last batch call, handed out afterwards.
+    /// Transients and records: 14 components per lane.
+    plain: Batch,
+    /// Lyapunov runs: 28 components per lane (only with Lyapunov exponents).
+    variational: Option<Batch>,
+    slots: Vec<Slot>,
+    /// Free slots, the next one to ask first (a slot that just finished goes to the front).
+    free: VecDeque<usize>,
+    /// Slots queued for a plain lane (retried transient) and for a variational lane.
+    wait_plain: VecDeque<usize>,
+    wait_variational: VecDeque<usize>,
+    /// Reports of slots that finished during the last batch call, handed out afterwards.
     done: Vec<Option<PointReport>>,
-    exhausted: [bool; LANES],
+    /// The variational batch ran last (ties alternate).
+    ran_variational: bool,
     spectrum: Spectrum,
     peaks: Vec<SpectralPeak>,
     y: Vec<f64>,
@@ -129,6 +282,7 @@ pub struct LaneAnalyzer {
     scalar: Option<(usize, usize, Analyzer)>,
     batched: u64,
     unbatched: u64,
+    counters: LaneCounters,
 }
 
 impl std::fmt::Debug for LaneAnalyzer {
@@ -137,14 +291,15 @@ impl std::fmt::Debug for LaneAnalyzer {
             .field("settings", &self.settings)
             .field("batched", &self.batched)
             .field("unbatched", &self.unbatched)
+            .field("counters", &self.lane_counters())
             .finish()
     }
 }
 
 impl LaneAnalyzer {
-    /// Scratch for [`LANES`] lanes. The settings are checked as by [`Analyzer::new`]; settings
-    /// the batch cannot serve ([`batchable`]) are an error here, so callers choose the scalar
-    /// path for them.
+    /// Scratch for [`POINTS`] points and the batches. The settings are checked as by
+    /// [`Analyzer::new`]; settings the batch cannot serve ([`batchable`]) are an error here, so
+    /// callers choose the scalar path for them.
     pub fn new(settings: &AnalysisSettings, integration: &Settings) -> Result<Self, AnalysisError> {
         // Validates the settings exactly as the scalar analysis does.
         let check = Analyzer::new(settings, integration, N, 0)?;
@@ -164,12 +319,13 @@ impl LaneAnalyzer {
         };
         let samples = s.record_periods as usize * s.samples_per_period as usize;
         let block = s.transient_block as usize * N;
-        let nv = if s.lyapunov { NV } else { N };
-        let mut lanes = Vec::with_capacity(LANES);
-        for _ in 0..LANES {
+        let mut slots = Vec::with_capacity(POINTS);
+        for _ in 0..POINTS {
             let period = 1.0;
-            lanes.push(Lane {
+            slots.push(Slot {
                 phase: Phase::Idle,
+                place: Place::Off,
+                waited: false,
                 report: PointReport::starting(N, &[0.0; N]),
                 strobe: Strobe::new(0.0, period).expect("a unit period is valid"),
                 run: None,
@@ -177,8 +333,9 @@ impl LaneAnalyzer {
                 periodic_only: false,
                 lyapunov_stats: Stats::default(),
                 run_stats: Stats::default(),
-                main: LaneSnapshot::new(nv),
+                main: LaneSnapshot::new(N),
                 parked: false,
+                parked_from: 0,
                 main_stats: Stats::default(),
                 previous: Vec::with_capacity(block),
                 current: Vec::with_capacity(block),
@@ -190,7 +347,7 @@ impl LaneAnalyzer {
                 long: (s.lyapunov && s.lyapunov_extend > 1).then(|| {
                     Benettin::new(&ls(s.lyapunov_block_periods * s.lyapunov_extend), N, 1)
                 }),
-                tangent: vec![0.0; nv],
+                tangent: vec![0.0; if s.lyapunov { NV } else { N }],
                 model: None,
             });
         }
@@ -199,19 +356,22 @@ impl LaneAnalyzer {
             integration: *integration,
             rel: s.period_factor * integration.rtol,
             abs: s.period_factor * integration.atol,
-            stepper: Dop853Lanes::new(integration, nv),
-            nv,
-            model: None,
-            lanes,
-            done: (0..LANES).map(|_| None).collect(),
-            exhausted: [false; LANES],
+            plain: Batch::new(integration, N),
+            variational: s.lyapunov.then(|| Batch::new(integration, NV)),
+            slots,
+            free: VecDeque::with_capacity(POINTS),
+            wait_plain: VecDeque::with_capacity(POINTS),
+            wait_variational: VecDeque::with_capacity(POINTS),
+            done: (0..POINTS).map(|_| None).collect(),
+            ran_variational: false,
             spectrum: Spectrum::new(samples)?,
             peaks: Vec::with_capacity(s.spectrum_peaks),
-            y: vec![0.0; nv],
-            f: vec![0.0; nv],
+            y: vec![0.0; N],
+            f: vec![0.0; N],
             scalar: Some((N, 0, check)),
             batched: 0,
             unbatched: 0,
+            counters: LaneCounters::default(),
         })
     }
 
@@ -220,85 +380,171 @@ impl LaneAnalyzer {
         (self.batched, self.unbatched)
     }
 
-    /// Analyse every point `source` hands out, until it has none left for any lane.
+    /// What the scheduling did so far: steps and occupancy of each batch, waits, returns.
+    pub fn lane_counters(&self) -> LaneCounters {
+        let mut c = self.counters;
+        c.plain = self.plain.counters;
+        if let Some(v) = &self.variational {
+            c.variational = v.counters;
+        }
+        c
+    }
+
+    /// Analyse every point `source` hands out, until it has none left for any slot.
     pub fn run<S: PointSource + ?Sized>(&mut self, source: &mut S) {
-        self.exhausted = [false; LANES];
+        self.free.clear();
+        self.free.extend(0..POINTS);
         loop {
-            for l in 0..LANES {
-                if self.lanes[l].phase == Phase::Idle && !self.exhausted[l] {
-                    self.refill(l, source);
-                }
-            }
-            if self.lanes.iter().all(|lane| lane.phase == Phase::Idle) {
+            self.place_waiting();
+            // (Reports only if a lane refused a queued point's model, which `compatible` rules
+            // out.)
+            self.hand_out(source);
+            self.refill(source);
+            let plain = self.plain.occupied();
+            let variational = self.variational.as_ref().map_or(0, Batch::occupied);
+            if plain == 0 && variational == 0 {
+                // A point queues only behind occupied lanes, so none is left waiting here.
+                debug_assert!(self.wait_plain.is_empty() && self.wait_variational.is_empty());
                 return;
             }
-            let stops = {
-                let model = self.model.as_ref().expect("a busy lane has a model");
-                let (lanes, y, f) = (&mut self.lanes, &mut self.y, &mut self.f);
-                self.stepper
-                    .run(model, &mut |l: usize, dense: &dyn DenseOutput| {
-                        let lane = &mut lanes[l];
-                        if lane.phase != Phase::Record {
-                            return;
-                        }
-                        if let (Some(run), Some(m)) = (lane.run.as_mut(), lane.model.as_ref()) {
-                            run.observe(dense, &mut lane.series, m, y, f);
-                        }
-                    })
+            let run_variational = variational > plain
+                || (variational == plain && !self.ran_variational)
+                || plain == 0;
+            self.ran_variational = run_variational;
+            let (stops, owner) = if run_variational {
+                self.run_variational()
+            } else {
+                self.run_plain()
             };
             for (l, stop) in stops.iter().enumerate() {
-                if let Some(reason) = *stop {
-                    self.on_stop(l, reason);
+                if let (Some(reason), Some(s)) = (*stop, owner[l]) {
+                    self.on_stop(s, l, reason);
                 }
             }
-            for l in 0..LANES {
-                if let Some(report) = self.done[l].take() {
-                    source.finished(l, report);
+            self.hand_out(source);
+        }
+    }
+
+    /// The reports of finished slots to the source; the slots become the next ones asked.
+    fn hand_out<S: PointSource + ?Sized>(&mut self, source: &mut S) {
+        // Reversed, so that the front of the free list is the lowest finished slot.
+        for s in (0..POINTS).rev() {
+            if let Some(report) = self.done[s].take() {
+                source.finished(s, report);
+                self.free.push_front(s);
+            }
+        }
+    }
+
+    /// One run of the plain batch; the record's dense output goes to the slot of each lane.
+    fn run_plain(&mut self) -> ([Option<StopReason>; LANES], [Option<usize>; LANES]) {
+        let owner = self.plain.owner;
+        let before = self.plain.attempts();
+        let Some(model) = self.plain.model.as_ref() else {
+            return ([None; LANES], owner);
+        };
+        let (slots, y, f) = (&mut self.slots, &mut self.y, &mut self.f);
+        let stops = self
+            .plain
+            .stepper
+            .run(model, &mut |l: usize, dense: &dyn DenseOutput| {
+                let Some(s) = owner[l] else {
+                    return;
+                };
+                let slot = &mut slots[s];
+                if slot.phase != Phase::Record {
+                    return;
+                }
+                if let (Some(run), Some(m)) = (slot.run.as_mut(), slot.model.as_ref()) {
+                    run.observe(dense, &mut slot.series, m, y, f);
+                }
+            });
+        self.plain.count(&before);
+        (stops, owner)
+    }
+
+    /// One run of the variational batch (no observer: a Lyapunov run looks at interval ends).
+    fn run_variational(&mut self) -> ([Option<StopReason>; LANES], [Option<usize>; LANES]) {
+        let Some(batch) = self.variational.as_mut() else {
+            return ([None; LANES], [None; LANES]);
+        };
+        let owner = batch.owner;
+        let before = batch.attempts();
+        let Some(model) = batch.model.as_ref() else {
+            return ([None; LANES], owner);
+        };
+        let stops = batch.stepper.run(model, &mut |_, _| {});
+        batch.count(&before);
+        (stops, owner)
+    }
+
+    /// Queued points into free lanes, first in first out: retried transients into plain lanes
+    /// (before any new point takes one), Lyapunov runs into variational lanes.
+    fn place_waiting(&mut self) {
+        while !self.wait_plain.is_empty() {
+            let Some(l) = self.plain.free_lane() else {
+                break;
+            };
+            if let Some(s) = self.wait_plain.pop_front() {
+                self.return_to_plain(s, l);
+            }
+        }
+        while !self.wait_variational.is_empty() {
+            let Some(l) = self.variational.as_ref().and_then(Batch::free_lane) else {
+                break;
+            };
+            if let Some(s) = self.wait_variational.pop_front() {
+                self.enter_variational(s, l);
+            }
+        }
+        // Whoever is still queued waits through the coming run.
+        for (queue, waited) in [
+            (&self.wait_plain, &mut self.counters.waited_plain),
+            (
+                &self.wait_variational,
+                &mut self.counters.waited_variational,
+            ),
+        ] {
+            for &s in queue {
+                let slot = &mut self.slots[s];
+                if !slot.waited {
+                    slot.waited = true;
+                    *waited += 1;
                 }
             }
         }
     }
 
-    /// Give lane `l` its next point: a batchable one starts in the lane, others are analysed
-    /// by the scalar analyzer at once.
-    fn refill<S: PointSource + ?Sized>(&mut self, l: usize, source: &mut S) {
-        loop {
-            let Some((gear, y0)) = source.next(l) else {
-                self.exhausted[l] = true;
+    /// Give free plain lanes new points from free slots: a batchable point starts in a lane,
+    /// others are analysed by the scalar analyzer at once (and their slot asked again).
+    fn refill<S: PointSource + ?Sized>(&mut self, source: &mut S) {
+        while let Some(l) = self.plain.free_lane() {
+            let Some(s) = self.free.pop_front() else {
                 return;
+            };
+            // A slot without work leaves the free list for the rest of this run.
+            let Some((gear, y0)) = source.next(s) else {
+                continue;
             };
             let fits = y0.len() == N
                 && y0.iter().all(|v| v.is_finite())
-                && match &self.model {
+                && match &self.plain.model {
                     Some(m) => compatible(m.model(0), &gear),
                     None => true,
                 };
-            let placed = fits
-                && match self.model.as_mut() {
-                    Some(m) => m.set_lane(l, &gear).is_ok(),
-                    None => match BevelLanes::new(&gear, self.nv == NV) {
-                        Ok(m) => {
-                            self.model = Some(m);
-                            true
-                        }
-                        Err(_) => false,
-                    },
-                };
-            if placed {
-                self.start(l, gear, &y0);
-                if self.lanes[l].phase != Phase::Idle {
-                    self.batched += 1;
-                    return;
-                }
-                if let Some(report) = self.done[l].take() {
-                    self.batched += 1;
-                    source.finished(l, report);
+            if fits && self.plain.set_model(l, &gear, false) {
+                self.batched += 1;
+                self.start(s, l, gear, &y0);
+                if let Some(report) = self.done[s].take() {
+                    source.finished(s, report);
+                    self.free.push_front(s);
                 }
                 continue;
             }
             self.unbatched += 1;
             let report = self.analyze_scalar(&gear, &y0);
-            source.finished(l, report);
+            source.finished(s, report);
+            self.free.push_front(s);
         }
     }
 
@@ -324,167 +570,162 @@ impl LaneAnalyzer {
         Evidence::new(&self.settings, N, self.rel, self.abs)
     }
 
-    /// Start lane `l` on a point (its model already in the batch), as `Analyzer::analyze`
-    /// begins.
-    fn start(&mut self, l: usize, gear: BevelGear, y0: &[f64]) {
-        let lane = &mut self.lanes[l];
-        lane.report = PointReport::starting(N, y0);
-        lane.model = None;
+    /// Start slot `s` on a point in plain lane `l` (its model already in the batch), as
+    /// `Analyzer::analyze` begins.
+    fn start(&mut self, s: usize, l: usize, gear: BevelGear, y0: &[f64]) {
+        let slot = &mut self.slots[s];
+        slot.report = PointReport::starting(N, y0);
+        slot.model = None;
         let period = gear
             .forcing_period()
             .unwrap_or(self.settings.unforced_interval);
         match Strobe::new(0.0, period) {
-            Ok(s) => lane.strobe = s,
+            Ok(st) => slot.strobe = st,
             Err(e) => {
-                lane.report.note = Some(format!("bad section period: {e}"));
-                let report = std::mem::replace(&mut lane.report, PointReport::starting(N, y0));
-                self.done[l] = Some(report);
+                slot.report.note = Some(format!("bad section period: {e}"));
+                let report = std::mem::replace(&mut slot.report, PointReport::starting(N, y0));
+                self.done[s] = Some(report);
                 return;
             }
         }
-        lane.model = Some(gear);
-        lane.used = 0;
-        lane.periodic_only = false;
-        lane.lyapunov_stats = Stats::default();
-        lane.parked = false;
-        let state = &mut lane.tangent;
-        state.fill(0.0);
-        state[..N].copy_from_slice(y0);
-        self.stepper.reset_lane(l, 0.0, state, N);
-        self.begin_transient(l);
+        slot.model = Some(gear);
+        slot.used = 0;
+        slot.periodic_only = false;
+        slot.lyapunov_stats = Stats::default();
+        slot.parked = false;
+        slot.place = Place::Plain(l);
+        self.plain.owner[l] = Some(s);
+        self.plain.stepper.reset_lane(l, 0.0, y0, N);
+        self.begin_transient(s, l);
     }
 
-    /// The plain integration's state (the first `N` components) of lane `l` into `self.y`.
-    fn load_state(&mut self, l: usize) {
-        self.stepper.y_into(l, &mut self.y);
+    fn begin_transient(&mut self, s: usize, l: usize) {
+        let slot = &mut self.slots[s];
+        slot.phase = Phase::Transient;
+        slot.report.settled = false;
+        slot.previous.clear();
+        self.begin_block(s, l);
     }
 
-    fn begin_transient(&mut self, l: usize) {
-        let lane = &mut self.lanes[l];
-        lane.phase = Phase::Transient;
-        lane.report.settled = false;
-        lane.previous.clear();
-        self.begin_block(l);
-    }
-
-    fn begin_block(&mut self, l: usize) {
-        let t = self.stepper.t(l);
+    fn begin_block(&mut self, s: usize, l: usize) {
+        let t = self.plain.stepper.t(l);
         let block = self.settings.transient_block as usize;
-        let lane = &mut self.lanes[l];
-        lane.current.clear();
-        lane.run = Some(lane.strobe.begin(N, t, block, &mut lane.current, None));
-        self.next_target(l);
+        let slot = &mut self.slots[s];
+        slot.current.clear();
+        slot.run = Some(slot.strobe.begin(N, t, block, &mut slot.current, None));
+        self.next_target(s, l);
     }
 
-    fn begin_record(&mut self, l: usize) {
-        let t = self.stepper.t(l);
+    fn begin_record(&mut self, s: usize, l: usize) {
+        let t = self.plain.stepper.t(l);
         let periods = self.settings.record_periods as usize;
-        let lane = &mut self.lanes[l];
-        lane.phase = Phase::Record;
-        lane.series.clear();
-        lane.record.clear();
-        lane.run = Some(
-            lane.strobe
-                .begin(N, t, periods, &mut lane.record, Some(&mut lane.series)),
+        let slot = &mut self.slots[s];
+        slot.phase = Phase::Record;
+        slot.series.clear();
+        slot.record.clear();
+        slot.run = Some(
+            slot.strobe
+                .begin(N, t, periods, &mut slot.record, Some(&mut slot.series)),
         );
-        self.next_target(l);
+        self.next_target(s, l);
     }
 
     /// Request the strobe's next section time, or end the stretch when all are done.
-    fn next_target(&mut self, l: usize) {
-        match self.lanes[l].run.as_ref().and_then(|r| r.target()) {
-            Some(t) => self.stepper.set_target(l, t),
-            None => self.stretch_done(l, StopReason::Reached),
+    fn next_target(&mut self, s: usize, l: usize) {
+        match self.slots[s].run.as_ref().and_then(|r| r.target()) {
+            Some(t) => self.plain.stepper.set_target(l, t),
+            None => self.stretch_done(s, l, StopReason::Reached),
         }
     }
 
-    /// Lane `l`'s request ended with `reason`.
-    fn on_stop(&mut self, l: usize, reason: StopReason) {
-        match self.lanes[l].phase {
+    /// The request of slot `s` in lane `l` (of the batch its phase runs in) ended with `reason`.
+    fn on_stop(&mut self, s: usize, l: usize, reason: StopReason) {
+        match self.slots[s].phase {
             Phase::Idle => {}
             Phase::Transient | Phase::Record => {
                 if reason != StopReason::Reached {
-                    self.stretch_done(l, reason);
+                    self.stretch_done(s, l, reason);
                     return;
                 }
-                self.load_state(l);
-                let lane = &mut self.lanes[l];
-                let points = if lane.phase == Phase::Record {
-                    &mut lane.record
+                self.plain.stepper.y_into(l, &mut self.y);
+                let slot = &mut self.slots[s];
+                let points = if slot.phase == Phase::Record {
+                    &mut slot.record
                 } else {
-                    &mut lane.current
+                    &mut slot.current
                 };
-                if let Some(run) = lane.run.as_mut() {
+                if let Some(run) = slot.run.as_mut() {
                     run.reached(&self.y[..N], points);
                 }
-                self.next_target(l);
+                self.next_target(s, l);
             }
             Phase::Lyapunov { long, i, t0, dt } => {
-                self.lyapunov_interval(l, reason, long, i, t0, dt)
+                self.lyapunov_interval(s, l, reason, long, i, t0, dt)
             }
         }
     }
 
-    /// A transient block or the record ended (all periods done, or the integration stopped).
-    fn stretch_done(&mut self, l: usize, reason: StopReason) {
-        self.load_state(l);
-        let t = self.stepper.t(l);
-        let s = self.settings;
-        let bound = s.bound;
-        match self.lanes[l].phase {
+    /// A transient block or the record of slot `s` (plain lane `l`) ended (all periods done, or
+    /// the integration stopped).
+    fn stretch_done(&mut self, s: usize, l: usize, reason: StopReason) {
+        self.plain.stepper.y_into(l, &mut self.y);
+        let t = self.plain.stepper.t(l);
+        let st = self.settings;
+        let bound = st.bound;
+        match self.slots[s].phase {
             Phase::Transient => {
-                let block = s.transient_block;
-                let lane = &mut self.lanes[l];
-                lane.used += block;
-                lane.report.transient_periods = lane.used;
-                if let Err(f) = check_stretch(reason, &lane.current, &self.y[..N], bound, t) {
-                    return self.fail(l, f);
+                let block = st.transient_block;
+                let slot = &mut self.slots[s];
+                slot.used += block;
+                slot.report.transient_periods = slot.used;
+                if let Err(f) = check_stretch(reason, &slot.current, &self.y[..N], bound, t) {
+                    return self.fail(s, l, f);
                 }
                 let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
-                let lane = &mut self.lanes[l];
-                if !lane.previous.is_empty()
+                let slot = &mut self.slots[s];
+                if !slot.previous.is_empty()
                     && evidence.blocks_agree(
-                        &lane.previous,
-                        &lane.current,
-                        &mut lane.joint,
-                        lane.periodic_only,
+                        &slot.previous,
+                        &slot.current,
+                        &mut slot.joint,
+                        slot.periodic_only,
                     )
                 {
-                    lane.report.settled = true;
-                    return self.begin_record(l);
+                    slot.report.settled = true;
+                    return self.begin_record(s, l);
                 }
-                if lane.used + block > s.max_transient_periods {
-                    return self.begin_record(l);
+                if slot.used + block > st.max_transient_periods {
+                    return self.begin_record(s, l);
                 }
-                std::mem::swap(&mut lane.previous, &mut lane.current);
-                self.begin_block(l);
+                std::mem::swap(&mut slot.previous, &mut slot.current);
+                self.begin_block(s, l);
             }
             Phase::Record => {
-                let lane = &mut self.lanes[l];
-                if let Err(f) = check_stretch(reason, &lane.record, &self.y[..N], bound, t) {
-                    return self.fail(l, f);
+                let slot = &mut self.slots[s];
+                if let Err(f) = check_stretch(reason, &slot.record, &self.y[..N], bound, t) {
+                    return self.fail(s, l, f);
                 }
                 let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
-                let Some(model) = lane.model.as_ref() else {
+                let Some(model) = slot.model.as_ref() else {
                     return;
                 };
                 let outcome = evidence.finish_record(
                     model,
-                    &lane.record,
-                    lane.series.column(0),
+                    &slot.record,
+                    slot.series.column(0),
                     &self.y[..N],
                     t,
                     &mut self.spectrum,
                     &mut self.peaks,
-                    &mut lane.report,
+                    &mut slot.report,
                 );
                 if let Err(f) = outcome {
-                    return self.fail(l, f);
+                    return self.fail(s, l, f);
                 }
                 if self.settings.lyapunov {
-                    self.begin_lyapunov(l, false);
+                    self.leave_plain(s, l);
                 } else {
-                    self.decide(l, None);
+                    self.decide(s, None);
                 }
             }
             _ => {}
@@ -492,13 +733,13 @@ impl LaneAnalyzer {
     }
 
     /// A transient or record failure: the point ends `unbounded` or `unconverged`.
-    fn fail(&mut self, l: usize, f: Failure) {
-        self.load_state(l);
-        let stats = self.stepper.stats(l);
-        let lane = &mut self.lanes[l];
-        let mut report = std::mem::replace(&mut lane.report, PointReport::starting(N, &[0.0; N]));
+    fn fail(&mut self, s: usize, l: usize, f: Failure) {
+        self.plain.stepper.y_into(l, &mut self.y);
+        let stats = self.plain.stepper.stats(l);
+        let slot = &mut self.slots[s];
+        let mut report = std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
         report.stats = stats;
-        report.stats += lane.lyapunov_stats;
+        report.stats += slot.lyapunov_stats;
         let (regime, note) = match f {
             Failure::Unbounded(n) => (Regime::Unbounded, n),
             Failure::Unconverged(n) => (Regime::Unconverged, n),
@@ -506,41 +747,105 @@ impl LaneAnalyzer {
         report.regime = regime;
         report.note = Some(note);
         report.final_state = self.y[..N].to_vec();
-        self.finish(l, report);
+        self.finish(s, report);
     }
 
-    /// Start a Lyapunov run (the short one, or its longer repeat) from where the lane is: the
-    /// plain integration's end (short) or the short run's end (long). As `Lyapunov::run`.
-    fn begin_lyapunov(&mut self, l: usize, long: bool) {
-        let lane = &mut self.lanes[l];
-        let (t0, dt) = if long {
-            // From the short run's final state and time (`Lyapunov::final_state`/`final_time`).
-            let t0 = self.stepper.t(l);
-            self.y[..N].copy_from_slice(&lane.tangent[..N]);
-            (t0, lane.strobe.period())
-        } else {
-            self.stepper.save_lane(l, &mut lane.main);
-            lane.main_stats = self.stepper.stats(l);
-            lane.parked = true;
-            self.stepper.y_into(l, &mut self.y);
-            (self.stepper.t(l), lane.strobe.period())
+    /// The record of slot `s` is judged: park its plain integration (lane `l`), free the lane,
+    /// and queue the short Lyapunov run, prepared as `Lyapunov::run` begins: from the plain
+    /// integration's end.
+    fn leave_plain(&mut self, s: usize, l: usize) {
+        let slot = &mut self.slots[s];
+        let stepper = &self.plain.stepper;
+        stepper.save_lane(l, &mut slot.main);
+        slot.main_stats = stepper.stats(l);
+        slot.parked = true;
+        slot.parked_from = l;
+        stepper.y_into(l, &mut self.y);
+        let (t0, dt) = (stepper.t(l), slot.strobe.period());
+        slot.run_stats = Stats::default();
+        slot.short.begin(&mut slot.tangent, &self.y[..N]);
+        slot.phase = Phase::Lyapunov {
+            long: false,
+            i: 0,
+            t0,
+            dt,
         };
-        lane.run_stats = Stats::default();
-        let benettin = if long {
-            lane.long.as_mut().expect("a long run is configured")
-        } else {
-            &mut lane.short
-        };
-        benettin.begin(&mut lane.tangent, &self.y[..N]);
-        self.stepper.reset_lane(l, t0, &lane.tangent, NV);
-        lane.phase = Phase::Lyapunov { long, i: 0, t0, dt };
-        self.stepper.set_target(l, t0 + dt);
+        self.plain.owner[l] = None;
+        self.queue(s, false);
     }
 
-    /// The end of Lyapunov interval `i`: the checks and the renormalisation of
-    /// `Lyapunov::run`, then the next interval or the run's result.
+    /// Queue slot `s` for a lane of the plain or the variational batch.
+    fn queue(&mut self, s: usize, plain: bool) {
+        let slot = &mut self.slots[s];
+        slot.place = Place::Off;
+        slot.waited = false;
+        if plain {
+            self.wait_plain.push_back(s);
+        } else {
+            self.wait_variational.push_back(s);
+        }
+    }
+
+    /// Slot `s`, queued with its Lyapunov run prepared, into variational lane `l`.
+    fn enter_variational(&mut self, s: usize, l: usize) {
+        let Some(batch) = self.variational.as_mut() else {
+            return;
+        };
+        let slot = &mut self.slots[s];
+        let Phase::Lyapunov { i, t0, dt, .. } = slot.phase else {
+            return;
+        };
+        // The point passed `compatible` against the plain batch, whose structure the
+        // variational one shares (built from the same first point's shape), so this holds.
+        let placed = slot
+            .model
+            .as_ref()
+            .is_some_and(|g| batch.set_model(l, g, true));
+        if !placed {
+            let mut report =
+                std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
+            report.note = Some("the variational batch refused the point's model".into());
+            self.finish(s, report);
+            return;
+        }
+        batch.owner[l] = Some(s);
+        slot.place = Place::Variational(l);
+        batch.stepper.reset_lane(l, t0, &slot.tangent, NV);
+        batch.stepper.set_target(l, t0 + (i + 1) as f64 * dt);
+    }
+
+    /// Slot `s`, queued for its retried transient, into plain lane `l`: its parked integration
+    /// restored there (whichever lane it was parked from).
+    fn return_to_plain(&mut self, s: usize, l: usize) {
+        let slot = &mut self.slots[s];
+        let placed = slot
+            .model
+            .as_ref()
+            .is_some_and(|g| self.plain.set_model(l, g, false));
+        if !placed {
+            let mut report =
+                std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
+            report.note = Some("the plain batch refused the point's model".into());
+            self.finish(s, report);
+            return;
+        }
+        self.plain.stepper.restore_lane(l, &slot.main);
+        slot.parked = false;
+        self.counters.returns += 1;
+        if slot.parked_from != l {
+            self.counters.moved_returns += 1;
+        }
+        self.plain.owner[l] = Some(s);
+        slot.place = Place::Plain(l);
+        self.begin_transient(s, l);
+    }
+
+    /// The end of Lyapunov interval `i` of slot `s` (variational lane `l`): the checks and the
+    /// renormalisation of `Lyapunov::run`, then the next interval or the run's result.
+    #[allow(clippy::too_many_arguments)]
     fn lyapunov_interval(
         &mut self,
+        s: usize,
         l: usize,
         reason: StopReason,
         long: bool,
@@ -548,76 +853,106 @@ impl LaneAnalyzer {
         t0: f64,
         dt: f64,
     ) {
-        let stats = self.stepper.stats(l);
-        let t = self.stepper.t(l);
+        let Some(batch) = self.variational.as_mut() else {
+            return;
+        };
+        let stepper = &mut batch.stepper;
+        let stats = stepper.stats(l);
+        let t = stepper.t(l);
         let bound = self.settings.bound;
         let t_end = t0 + (i + 1) as f64 * dt;
-        let lane = &mut self.lanes[l];
+        let slot = &mut self.slots[s];
         if reason != StopReason::Reached {
-            lane.run_stats += stats;
-            return self.lyapunov_done(l, long, Err(LyapunovError::Integration { reason, t }));
+            slot.run_stats += stats;
+            return self.lyapunov_done(s, long, Err(LyapunovError::Integration { reason, t }));
         }
-        self.stepper.y_into(l, &mut lane.tangent);
-        if lane.tangent[..N]
+        stepper.y_into(l, &mut slot.tangent);
+        if slot.tangent[..N]
             .iter()
             .any(|v| v.is_nan() || v.abs() > bound)
         {
-            lane.run_stats += stats;
-            return self.lyapunov_done(l, long, Err(LyapunovError::Unbounded { bound, t: t_end }));
+            slot.run_stats += stats;
+            return self.lyapunov_done(s, long, Err(LyapunovError::Unbounded { bound, t: t_end }));
         }
         // `Lyapunov::renormalise`: counters first, then the QR.
-        lane.run_stats += stats;
+        slot.run_stats += stats;
         let benettin = if long {
-            lane.long.as_mut().expect("a long run is configured")
+            slot.long.as_mut().expect("a long run is configured")
         } else {
-            &mut lane.short
+            &mut slot.short
         };
-        if let Err(e) = benettin.renormalise(&mut lane.tangent, i, dt, t_end) {
-            return self.lyapunov_done(l, long, Err(e));
+        if let Err(e) = benettin.renormalise(&mut slot.tangent, i, dt, t_end) {
+            return self.lyapunov_done(s, long, Err(e));
         }
         // DOP853 continues from (y, Q) as from a restart (`Stepper::transform_tail`'s default).
-        self.stepper.reset_lane(l, t_end, &lane.tangent, NV);
+        stepper.reset_lane(l, t_end, &slot.tangent, NV);
         if i + 1 < benettin.intervals() {
-            lane.phase = Phase::Lyapunov {
+            slot.phase = Phase::Lyapunov {
                 long,
                 i: i + 1,
                 t0,
                 dt,
             };
-            self.stepper.set_target(l, t0 + (i + 2) as f64 * dt);
+            stepper.set_target(l, t0 + (i + 2) as f64 * dt);
         } else {
             benettin.finish();
-            self.lyapunov_done(l, long, Ok(()));
+            self.lyapunov_done(s, long, Ok(()));
         }
     }
 
+    /// The longer repeat of the Lyapunov run, in the same variational lane: from the short
+    /// run's final state and time (`Lyapunov::final_state`/`final_time`).
+    fn begin_long(&mut self, s: usize) {
+        let Some(batch) = self.variational.as_mut() else {
+            return;
+        };
+        let slot = &mut self.slots[s];
+        let Place::Variational(l) = slot.place else {
+            return;
+        };
+        let t0 = batch.stepper.t(l);
+        let dt = slot.strobe.period();
+        self.y[..N].copy_from_slice(&slot.tangent[..N]);
+        slot.run_stats = Stats::default();
+        let benettin = slot.long.as_mut().expect("a long run is configured");
+        benettin.begin(&mut slot.tangent, &self.y[..N]);
+        batch.stepper.reset_lane(l, t0, &slot.tangent, NV);
+        slot.phase = Phase::Lyapunov {
+            long: true,
+            i: 0,
+            t0,
+            dt,
+        };
+        batch.stepper.set_target(l, t0 + dt);
+    }
+
     /// A Lyapunov run ended: the exponent into the report, as `Analyzer::analyze` step (d).
-    fn lyapunov_done(&mut self, l: usize, long: bool, result: Result<(), LyapunovError>) {
-        let band_of = |s: &AnalysisSettings, e: f64| (s.lyapunov_band * e).max(s.lyapunov_floor);
-        let s = self.settings;
-        let lane = &mut self.lanes[l];
-        lane.lyapunov_stats += lane.run_stats;
-        lane.run_stats = Stats::default();
+    fn lyapunov_done(&mut self, s: usize, long: bool, result: Result<(), LyapunovError>) {
+        let band_of = |st: &AnalysisSettings, e: f64| (st.lyapunov_band * e).max(st.lyapunov_floor);
+        let st = self.settings;
+        let slot = &mut self.slots[s];
+        slot.lyapunov_stats += slot.run_stats;
+        slot.run_stats = Stats::default();
         if long {
             if result.is_ok() {
-                let b = lane.long.as_ref().expect("a long run is configured");
-                lane.report.lyapunov_max = b.exponents()[0];
-                lane.report.lyapunov_error = b.errors()[0];
+                let b = slot.long.as_ref().expect("a long run is configured");
+                slot.report.lyapunov_max = b.exponents()[0];
+                slot.report.lyapunov_error = b.errors()[0];
             }
-            return self.decide(l, None);
+            return self.decide(s, None);
         }
         match result {
             Ok(()) => {
-                lane.report.lyapunov_max = lane.short.exponents()[0];
-                lane.report.lyapunov_error = lane.short.errors()[0];
-                let band = band_of(&s, lane.report.lyapunov_error);
-                if lane.long.is_some()
-                    && lane.report.period.is_none()
-                    && lane.report.lyapunov_max.abs() <= band
+                slot.report.lyapunov_max = slot.short.exponents()[0];
+                slot.report.lyapunov_error = slot.short.errors()[0];
+                let band = band_of(&st, slot.report.lyapunov_error);
+                if slot.long.is_some()
+                    && slot.report.period.is_none()
+                    && slot.report.lyapunov_max.abs() <= band
                 {
-                    return self.begin_lyapunov(l, true);
+                    return self.begin_long(s);
                 }
-                self.decide(l, None)
+                self.decide(s, None)
             }
             Err(e @ LyapunovError::Unbounded { .. })
             | Err(
@@ -627,65 +962,84 @@ impl LaneAnalyzer {
                 },
             ) => {
                 let mut report =
-                    std::mem::replace(&mut lane.report, PointReport::starting(N, &[0.0; N]));
-                report.stats = self.main_stats(l);
-                report.stats += self.lanes[l].lyapunov_stats;
+                    std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
+                report.stats = self.main_stats(s);
+                report.stats += self.slots[s].lyapunov_stats;
                 report.regime = Regime::Unbounded;
                 report.note = Some(format!("during the Lyapunov run: {e}"));
-                self.finish(l, report);
+                self.finish(s, report);
             }
-            Err(e) => self.decide(l, Some(format!("no Lyapunov exponent: {e}"))),
+            Err(e) => self.decide(s, Some(format!("no Lyapunov exponent: {e}"))),
         }
     }
 
-    /// The plain integration's counters of lane `l` (parked or live).
-    fn main_stats(&self, l: usize) -> Stats {
-        if self.lanes[l].parked {
-            self.lanes[l].main_stats
-        } else {
-            self.stepper.stats(l)
+    /// The plain integration's counters of slot `s` (parked, or live in its plain lane).
+    fn main_stats(&self, s: usize) -> Stats {
+        let slot = &self.slots[s];
+        match slot.place {
+            Place::Plain(l) if !slot.parked => self.plain.stepper.stats(l),
+            _ => slot.main_stats,
         }
     }
 
     /// After the evidence is in: retry a contracting but not repeating transient, or label.
-    fn decide(&mut self, l: usize, lyapunov_note: Option<String>) {
-        let s = self.settings;
-        let band = self.evidence().band(self.lanes[l].report.lyapunov_error);
-        let lane = &mut self.lanes[l];
-        let room = lane.used + s.record_periods + 2 * s.transient_block <= s.max_transient_periods;
-        if !lane.periodic_only
-            && lane.report.settled
-            && lane.report.period.is_none()
-            && lane.report.lyapunov_max < -band
+    fn decide(&mut self, s: usize, lyapunov_note: Option<String>) {
+        let st = self.settings;
+        let band = self.evidence().band(self.slots[s].report.lyapunov_error);
+        let slot = &mut self.slots[s];
+        let room =
+            slot.used + st.record_periods + 2 * st.transient_block <= st.max_transient_periods;
+        if !slot.periodic_only
+            && slot.report.settled
+            && slot.report.period.is_none()
+            && slot.report.lyapunov_max < -band
             && room
         {
-            lane.used += s.record_periods;
-            lane.periodic_only = true;
-            lane.report.lyapunov_max = f64::NAN;
-            lane.report.lyapunov_error = f64::NAN;
-            lane.report.lyapunov_spectrum = None;
-            if lane.parked {
-                self.stepper.restore_lane(l, &lane.main);
-                lane.parked = false;
+            slot.used += st.record_periods;
+            slot.periodic_only = true;
+            slot.report.lyapunov_max = f64::NAN;
+            slot.report.lyapunov_error = f64::NAN;
+            slot.report.lyapunov_spectrum = None;
+            match slot.place {
+                // Without a Lyapunov run the point is still in its plain lane.
+                Place::Plain(l) => return self.begin_transient(s, l),
+                Place::Variational(l) => {
+                    if let Some(v) = self.variational.as_mut() {
+                        v.owner[l] = None;
+                    }
+                }
+                Place::Off => {}
             }
-            return self.begin_transient(l);
+            slot.phase = Phase::Transient;
+            return self.queue(s, true);
         }
-        let stats = self.main_stats(l);
-        let lane = &mut self.lanes[l];
-        let mut report = std::mem::replace(&mut lane.report, PointReport::starting(N, &[0.0; N]));
+        let stats = self.main_stats(s);
+        let slot = &mut self.slots[s];
+        let mut report = std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
         report.stats = stats;
-        report.stats += lane.lyapunov_stats;
+        report.stats += slot.lyapunov_stats;
         self.evidence().label(&mut report, lyapunov_note);
-        self.finish(l, report);
+        self.finish(s, report);
     }
 
-    fn finish(&mut self, l: usize, report: PointReport) {
-        let lane = &mut self.lanes[l];
-        lane.phase = Phase::Idle;
-        lane.run = None;
-        lane.model = None;
-        lane.parked = false;
-        self.done[l] = Some(report);
+    /// Slot `s` is done: its lane freed, its report handed out after the batch call.
+    fn finish(&mut self, s: usize, report: PointReport) {
+        let slot = &mut self.slots[s];
+        match slot.place {
+            Place::Plain(l) => self.plain.owner[l] = None,
+            Place::Variational(l) => {
+                if let Some(v) = self.variational.as_mut() {
+                    v.owner[l] = None;
+                }
+            }
+            Place::Off => {}
+        }
+        slot.phase = Phase::Idle;
+        slot.place = Place::Off;
+        slot.run = None;
+        slot.model = None;
+        slot.parked = false;
+        self.done[s] = Some(report);
     }
 }
 

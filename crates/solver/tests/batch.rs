@@ -1,7 +1,8 @@
 //! The batched analysis against the scalar one: every report equal bit for bit, whatever the
-//! lane a point runs in and whatever runs next to it (`gearsweep_solver::batch`).
+//! slot and lanes a point runs in, whatever runs next to it, and whether it waited for a lane
+//! (`gearsweep_solver::batch`).
 
-use gearsweep_solver::batch::{LaneAnalyzer, PointSource, LANES};
+use gearsweep_solver::batch::{LaneAnalyzer, LaneCounters, PointSource, LANES, POINTS};
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::bevel::BevelGear;
@@ -9,14 +10,14 @@ use gearsweep_solver::model::params::BevelParams;
 use gearsweep_solver::model::Model;
 use gearsweep_solver::report::{PointReport, Regime};
 
-/// Hands out a list of points in order to whichever lane asks, and keeps the reports by index.
+/// Hands out a list of points in order to whichever slot asks, and keeps the reports by index.
 struct ListSource {
     points: Vec<(BevelGear, Vec<f64>)>,
     next: usize,
-    /// The point each lane is working on.
-    current: [Option<usize>; LANES],
+    /// The point each slot is working on.
+    current: [Option<usize>; POINTS],
     reports: Vec<Option<PointReport>>,
-    lanes_used: Vec<usize>,
+    slots_used: Vec<usize>,
 }
 
 impl ListSource {
@@ -25,24 +26,25 @@ impl ListSource {
         ListSource {
             points,
             next: 0,
-            current: [None; LANES],
+            current: [None; POINTS],
             reports: (0..n).map(|_| None).collect(),
-            lanes_used: vec![usize::MAX; n],
+            slots_used: vec![usize::MAX; n],
         }
     }
 }
 
 impl PointSource for ListSource {
-    fn next(&mut self, lane: usize) -> Option<(BevelGear, Vec<f64>)> {
+    fn next(&mut self, slot: usize) -> Option<(BevelGear, Vec<f64>)> {
+        assert!(self.current[slot].is_none(), "slot {slot} asked while busy");
         let i = self.next;
         let p = self.points.get(i)?.clone();
         self.next += 1;
-        self.current[lane] = Some(i);
-        self.lanes_used[i] = lane;
+        self.current[slot] = Some(i);
+        self.slots_used[i] = slot;
         Some(p)
     }
-    fn finished(&mut self, lane: usize, report: PointReport) {
-        let i = self.current[lane].take().expect("lane had a point");
+    fn finished(&mut self, slot: usize, report: PointReport) {
+        let i = self.current[slot].take().expect("slot had a point");
         assert!(self.reports[i].is_none(), "point {i} reported twice");
         self.reports[i] = Some(report);
     }
@@ -84,16 +86,30 @@ fn batched_reports(
     settings: &AnalysisSettings,
     integration: &Settings,
 ) -> (Vec<PointReport>, Vec<usize>, (u64, u64)) {
+    let (reports, slots, counts, _) = batched_run(points, settings, integration);
+    (reports, slots, counts)
+}
+
+/// As [`batched_reports`], with the analyzer's scheduling counters.
+fn batched_run(
+    points: &[(BevelGear, Vec<f64>)],
+    settings: &AnalysisSettings,
+    integration: &Settings,
+) -> (Vec<PointReport>, Vec<usize>, (u64, u64), LaneCounters) {
     let mut la = LaneAnalyzer::new(settings, integration).expect("batchable settings");
     let mut src = ListSource::new(points.to_vec());
     la.run(&mut src);
+    assert!(
+        src.current.iter().all(Option::is_none),
+        "a slot still holds a point"
+    );
     let reports = src
         .reports
         .into_iter()
         .enumerate()
         .map(|(i, r)| r.unwrap_or_else(|| panic!("point {i} has no report")))
         .collect();
-    (reports, src.lanes_used, la.counts())
+    (reports, src.slots_used, la.counts(), la.lane_counters())
 }
 
 /// Budgets small enough for a test, large enough that the phases all happen: several transient
@@ -119,8 +135,8 @@ fn quick() -> (AnalysisSettings, Settings) {
 }
 
 /// More points than lanes, across the paper's regimes (period 1, the cascade, the
-/// quasi-periodic band, chaos), so lanes finish at different times and refill: each report
-/// equals the scalar analysis's.
+/// quasi-periodic band, chaos), so points finish at different times and slots refill: each
+/// report equals the scalar analysis's.
 #[test]
 fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
     let (settings, integration) = quick();
@@ -131,16 +147,22 @@ fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
         })
         .collect();
     let want = scalar_reports(&points, &settings, &integration);
-    let (got, lanes, (batched, unbatched)) = batched_reports(&points, &settings, &integration);
+    let (got, slots, (batched, unbatched)) = batched_reports(&points, &settings, &integration);
     assert_eq!((batched, unbatched), (points.len() as u64, 0));
     for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-        assert_eq!(text(g), text(w), "point {i} (lane {})", lanes[i]);
+        assert_eq!(text(g), text(w), "point {i} (slot {})", slots[i]);
     }
-    // The set covers what the phases can do: refilled lanes, several regimes, extended runs.
-    let mut distinct = lanes.clone();
+    // The set covers what the phases can do: refilled slots, several regimes, extended runs.
+    // More slots than plain lanes: points freed their plain lane for their Lyapunov run.
+    let mut distinct = slots.clone();
     distinct.sort_unstable();
     distinct.dedup();
-    assert_eq!(distinct.len(), LANES, "every lane used");
+    assert!(distinct.len() > LANES, "slots used {distinct:?}");
+    assert!(
+        slots.iter().filter(|&&s| s == slots[0]).count() > 1,
+        "slot {} refilled",
+        slots[0]
+    );
     let regimes: std::collections::BTreeSet<_> =
         want.iter().map(|r| format!("{:?}", r.regime)).collect();
     assert!(regimes.len() >= 2, "regimes {regimes:?}");
@@ -218,5 +240,70 @@ fn without_lyapunov_exponents_the_reports_equal_the_scalar_ones() {
     for (i, (g, w)) in got.iter().zip(&want).enumerate() {
         assert_eq!(text(g), text(w), "point {i}");
         assert!(w.lyapunov_max.is_nan());
+    }
+}
+
+/// More points than slots, so that the variational batch fills and points queue for it, and
+/// points that retry their transient after the Lyapunov run (ω_h = 1.0 and 1.9–2.0 here: periodic
+/// with λ < 0 only after the retry) go back to the plain batch, into whichever plain lane is free.
+/// The set mixes periodic, aperiodic (quasi-periodic, chaotic), unconverged points and starts that
+/// fail on the step budget. Every report equals the scalar one bit for bit, and the counters prove
+/// the queues and the returns were taken.
+#[test]
+fn points_queue_for_lanes_and_return_to_the_plain_batch() {
+    let (settings, mut integration) = quick();
+    integration.max_steps = 400;
+    let mut points: Vec<_> = (0..44)
+        .map(|k| (paper_at(0.95 + 0.04 * k as f64), vec![0.0; 14]))
+        .collect();
+    // Far out on the stiff branch of the backlash polynomial: these run out of steps.
+    for (at, w) in [(5, 1.7), (29, 2.3)] {
+        let mut y0 = vec![0.0; 14];
+        y0[6] = 40.0;
+        points.insert(at, (paper_at(w), y0));
+    }
+    assert!(points.len() > 2 * POINTS - LANES);
+    let want = scalar_reports(&points, &settings, &integration);
+    let (got, slots, (batched, unbatched), c) = batched_run(&points, &settings, &integration);
+    assert_eq!((batched, unbatched), (points.len() as u64, 0));
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(text(g), text(w), "point {i} (slot {})", slots[i]);
+    }
+    println!("{c:#?}");
+    println!(
+        "occupancy: plain {:.3}, variational {:.3}",
+        c.plain.occupancy(),
+        c.variational.occupancy()
+    );
+
+    // The mix the scalar analysis found.
+    let count = |r: Regime| want.iter().filter(|w| w.regime == r).count();
+    assert!(count(Regime::Periodic) >= 5);
+    assert!(count(Regime::Chaotic) + count(Regime::QuasiPeriodic) >= 5);
+    for at in [5, 29] {
+        let note = want[at].note.as_deref().unwrap_or("");
+        assert_eq!(want[at].regime, Regime::Unbounded, "{note}");
+        assert!(note.contains("MaxSteps"), "{note}");
+    }
+    // The paths this test is about.
+    assert!(
+        c.waited_variational > 0,
+        "no point waited for a variational lane"
+    );
+    assert!(c.returns > 0, "no point returned to the plain batch");
+    assert!(
+        c.moved_returns > 0,
+        "every return landed in the lane it left"
+    );
+    assert!(c.waited_plain > 0, "no return waited for a plain lane");
+    // The counters are the lanes' own: every attempted step of every point is one lane-step of
+    // one batch, and a batch's vector step serves between 1 and LANES lanes.
+    let attempts: u64 = got
+        .iter()
+        .map(|r| r.stats.accepted + r.stats.rejected)
+        .sum();
+    assert_eq!(attempts, c.plain.lane_steps + c.variational.lane_steps);
+    for b in [c.plain, c.variational] {
+        assert!(b.steps > 0 && b.steps <= b.lane_steps && b.lane_steps <= LANES as u64 * b.steps);
     }
 }

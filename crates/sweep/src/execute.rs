@@ -52,10 +52,43 @@ pub struct RunOptions {
     /// Stop after computing this many chains in this invocation (then as if interrupted):
     /// splits a long sweep into sessions, and lets tests interrupt at a known point.
     pub max_chains: Option<usize>,
-    /// Analyse the points in SIMD-lane batches ([`gearsweep_solver::batch`]) where the settings
-    /// allow it: the same rows bit for bit, about 1.2× faster on large independent sweeps
-    /// (`docs/performance.md`, section 3b); experimental, so off by default.
-    pub lanes: bool,
+    /// Whether the points are analysed in SIMD-lane batches ([`gearsweep_solver::batch`]): the
+    /// same rows bit for bit either way, so this is only about speed.
+    pub lanes: Lanes,
+}
+
+/// When a run analyses its points in SIMD-lane batches ([`RunOptions::lanes`]).
+///
+/// A batch fills its lanes with chains, one chain per lane, so it pays only when there are
+/// many more chains than lanes: a 1-D continuation (two chains) would keep 2 of 8 lanes busy
+/// and run slower than one point at a time. Batching needs DOP853 and at most one Lyapunov
+/// exponent ([`gearsweep_solver::batch::batchable`]); other settings always run point by point.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Lanes {
+    /// Batched when the settings allow it and every worker has at least
+    /// [`Lanes::AUTO_CHAINS_PER_LANE`] chains per lane to compute.
+    #[default]
+    Auto,
+    /// Batched whenever the settings allow it.
+    On,
+    /// Never batched.
+    Off,
+}
+
+impl Lanes {
+    /// Chains per lane and worker from which [`Lanes::Auto`] batches: with 4 refills per lane,
+    /// the lanes that idle while the last chains drain cost at most about a quarter of the run.
+    pub const AUTO_CHAINS_PER_LANE: usize = 4;
+
+    /// The mode named `auto`, `on` or `off`.
+    pub fn parse(s: &str) -> Result<Lanes, String> {
+        match s {
+            "auto" => Ok(Lanes::Auto),
+            "on" => Ok(Lanes::On),
+            "off" => Ok(Lanes::Off),
+            _ => Err(format!("`{s}`: expected auto, on or off")),
+        }
+    }
 }
 
 /// Run a spec to its output files.
@@ -351,7 +384,8 @@ where
         };
         Ok(ChainRun::new(plan, c, sink))
     };
-    if lanes && use_lanes(plan, opts) {
+    let batched = lanes && use_lanes(plan, opts.lanes, todo.len(), pool.current_num_threads());
+    if batched {
         let queue = crate::lanes::Queue {
             plan,
             todo: &todo,
@@ -407,6 +441,7 @@ where
             chains_computed: computed,
             chains_reused: reused,
             shard: opts.shard,
+            batched,
             ..RunSummary::default()
         },
     );
@@ -452,10 +487,17 @@ where
     Ok(s)
 }
 
-/// Whether a run takes the batched analysis ([`gearsweep_solver::batch`]): asked for, and its
-/// settings allow it (points the batch cannot take are still analysed one by one inside it).
-fn use_lanes(plan: &Plan, opts: &RunOptions) -> bool {
-    opts.lanes && gearsweep_solver::batch::batchable(&plan.analysis, &plan.integrator)
+/// Whether a run takes the batched analysis ([`gearsweep_solver::batch`]) for `chains` chains
+/// on `threads` workers: its settings allow it (points the batch cannot take are still
+/// analysed one by one inside it) and `mode` asks for it.
+fn use_lanes(plan: &Plan, mode: Lanes, chains: usize, threads: usize) -> bool {
+    let enough = chains >= Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES * threads;
+    gearsweep_solver::batch::batchable(&plan.analysis, &plan.integrator)
+        && match mode {
+            Lanes::Auto => enough,
+            Lanes::On => true,
+            Lanes::Off => false,
+        }
 }
 
 /// Remove temporaries a killed run left in `parts` (only when no other process writes there).
@@ -629,7 +671,7 @@ impl<'a> ChainRun<'a> {
 
 /// Compute one chain into its part files; `false` when cancelled part-way (the unfinished
 /// files are dropped, and the chain is redone on resume).
-fn run_chain<S: PointSolver>(
+pub(crate) fn run_chain<S: PointSolver>(
     mut chain: ChainRun,
     solver: &mut S,
     cancel: &AtomicBool,
@@ -934,6 +976,30 @@ mod tests {
             })
         }
         fn reset(&mut self) {}
+    }
+
+    /// `Lanes::Auto` batches from 4 chains per lane and worker on, `On` whenever the settings
+    /// allow it, `Off` never; settings the batch cannot serve (BDF) never batch.
+    #[test]
+    fn lanes_auto_batches_only_with_enough_chains() {
+        let dop = plan("[[axis]]\nname = \"omega_h\"\nvalues = [1.5]\n");
+        let bdf =
+            plan("[[axis]]\nname = \"omega_h\"\nvalues = [1.5]\n[integrator]\nmethod = \"bdf\"\n");
+        let per_worker = Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES;
+        for threads in [1, 2, 5] {
+            let enough = per_worker * threads;
+            assert!(use_lanes(&dop, Lanes::Auto, enough, threads));
+            assert!(!use_lanes(&dop, Lanes::Auto, enough - 1, threads));
+            assert!(use_lanes(&dop, Lanes::On, 1, threads));
+            assert!(!use_lanes(&dop, Lanes::Off, enough, threads));
+            for mode in [Lanes::Auto, Lanes::On, Lanes::Off] {
+                assert!(!use_lanes(&bdf, mode, enough, threads));
+            }
+        }
+        assert_eq!(Lanes::parse("auto"), Ok(Lanes::Auto));
+        assert_eq!(Lanes::parse("on"), Ok(Lanes::On));
+        assert_eq!(Lanes::parse("off"), Ok(Lanes::Off));
+        assert!(Lanes::parse("yes").is_err());
     }
 
     fn tmp(name: &str) -> PathBuf {

@@ -47,7 +47,7 @@ pub mod spec;
 pub mod summary;
 
 pub use error::{SpecError, SweepError};
-pub use execute::{interrupt_flag, merge, run, run_plan, RunOptions};
+pub use execute::{interrupt_flag, merge, run, run_plan, Lanes, RunOptions};
 pub use plan::{validate, Plan, SpecSource, DEFAULT_SPEC};
 pub use summary::RunSummary;
 

@@ -46,6 +46,8 @@ pub struct RunSummary {
     /// `Some((k, n))` for shard k of n.
     pub shard: Option<(usize, usize)>,
     pub elapsed: Duration,
+    /// The points computed now were analysed in SIMD-lane batches (`RunOptions::lanes`).
+    pub batched: bool,
     /// Rows per status (`ok`, `unbounded`, ...).
     pub status_counts: BTreeMap<String, u64>,
     /// 1-D sweeps: the intervals, in the order written.
@@ -173,11 +175,16 @@ impl fmt::Display for RunSummary {
         )?;
         writeln!(
             f,
-            "chains: {} ({} computed, {} resumed), {}",
+            "chains: {} ({} computed, {} resumed), {}{}",
             self.chains,
             self.chains_computed,
             self.chains_reused,
-            format_duration(self.elapsed)
+            format_duration(self.elapsed),
+            if self.batched {
+                ", in SIMD-lane batches"
+            } else {
+                ""
+            }
         )?;
         let counts: Vec<String> = self
             .status_counts

@@ -10,7 +10,7 @@ use gearsweep_solver::model::Model;
 use gearsweep_solver::report::PointReport;
 use gearsweep_sweep::arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array};
 use gearsweep_sweep::arrow::record_batch::RecordBatch;
-use gearsweep_sweep::execute::{merge, run, run_plan, RunOptions};
+use gearsweep_sweep::execute::{merge, run, run_plan, Lanes, RunOptions};
 use gearsweep_sweep::output::{column, read_metadata, OpenedFile, STATE_COLUMNS};
 use gearsweep_sweep::plan::{Plan, SpecSource};
 use gearsweep_sweep::SweepError;
@@ -370,6 +370,7 @@ fn lanes_write_the_same_bytes_as_one_point_at_a_time() {
             &p,
             &RunOptions {
                 threads: Some(1),
+                lanes: Lanes::Off,
                 ..opts(&a)
             },
         )
@@ -378,7 +379,7 @@ fn lanes_write_the_same_bytes_as_one_point_at_a_time() {
             &p,
             &RunOptions {
                 threads: Some(2),
-                lanes: true,
+                lanes: Lanes::On,
                 ..opts(&b)
             },
         )

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use gearsweep_sweep::{interrupt_flag, run_plan, Plan, RunOptions, SweepError};
+use gearsweep_sweep::{interrupt_flag, run_plan, Lanes, Plan, RunOptions, SweepError};
 
 /// 24 independent chains of some tens of milliseconds each.
 const SPEC: &str = r#"# kill test
@@ -54,7 +54,11 @@ fn child_process_body() {
         out: Some(PathBuf::from(out)),
         threads: Some(1),
         cancel: Some(cancel),
-        lanes: std::env::var_os(LANES_ENV).is_some(),
+        lanes: if std::env::var_os(LANES_ENV).is_some() {
+            Lanes::On
+        } else {
+            Lanes::Off
+        },
         ..Default::default()
     };
     match run_plan(&plan(), &opts) {
@@ -132,6 +136,7 @@ fn kill_then_resume(name: &str, lanes: bool) {
         &p,
         &RunOptions {
             out: Some(clean.clone()),
+            lanes: Lanes::Off,
             ..Default::default()
         },
     )
@@ -153,7 +158,7 @@ fn kill_then_resume(name: &str, lanes: bool) {
         &RunOptions {
             out: Some(cut.clone()),
             resume: true,
-            lanes,
+            lanes: if lanes { Lanes::On } else { Lanes::Off },
             ..Default::default()
         },
     )
