@@ -348,7 +348,7 @@ impl Benettin {
             for (e, s) in self.block_sum.iter_mut().enumerate() {
                 *s += self.factors[(e, e)].abs().ln();
             }
-            if (j + 1) % self.per_block == 0 {
+            if (j + 1).is_multiple_of(self.per_block) {
                 let b = j / self.per_block;
                 let span = self.per_block as f64 * dt;
                 for (m, s) in self.block_means[b * k..(b + 1) * k]

@@ -117,7 +117,7 @@ impl Spectrum {
         let half = self.len / 2;
         for (k, a) in self.amplitude.iter_mut().enumerate() {
             // DC and (even N) Nyquist have no mirror image, all other bins are doubled.
-            let single_sided = if k == 0 || (self.len % 2 == 0 && k == half) {
+            let single_sided = if k == 0 || (self.len.is_multiple_of(2) && k == half) {
                 1.0
             } else {
                 2.0
@@ -195,7 +195,7 @@ mod tests {
                     re += (x[j] - mean) * w[j] * ang.cos();
                     im += (x[j] - mean) * w[j] * ang.sin();
                 }
-                let s = if k == 0 || (n % 2 == 0 && k == n / 2) {
+                let s = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
                     1.0
                 } else {
                     2.0

@@ -165,7 +165,7 @@ fn min_step(t: f64) -> f64 {
 /// exact (no tolerance) and runs only when the Jacobian is evaluated.
 fn repeated_block_size(jac: &[f64], n: usize) -> usize {
     (1..n)
-        .filter(|b| n % b == 0)
+        .filter(|b| n.is_multiple_of(*b))
         .find(|&b| {
             (0..n).all(|i| {
                 let row = &jac[i * n..(i + 1) * n];
