@@ -77,7 +77,8 @@ pub struct RunArgs {
     pub quiet: bool,
     /// Analyse 8 points at a time, one per SIMD lane: auto (the default) when there are at
     /// least 4 chains per lane and thread, on, or off. The same results bit for bit either
-    /// way; about 1.2x faster on large independent sweeps (docs/performance.md, section 3b).
+    /// way; 1.3-1.65x faster on independent sweeps of 100-1,000 points (docs/performance.md,
+    /// section 3b).
     /// A bare `--lanes` means on.
     #[arg(long, value_name = "auto|on|off", default_value = "auto", num_args = 0..=1,
           default_missing_value = "on", value_parser = gearsweep_sweep::Lanes::parse)]
