@@ -171,9 +171,9 @@ struct Slot {
     /// Counters of the Lyapunov runs of this point, and of the run in progress.
     lyapunov_stats: Stats,
     run_stats: Stats,
-    /// The plain integration, parked while the point runs a Lyapunov integration.
+    /// The plain integration, parked while the point is out of its plain lane (`place` is not
+    /// `Plain`: queued, or in a Lyapunov run).
     main: LaneSnapshot,
-    parked: bool,
     /// The plain lane the integration was parked from.
     parked_from: usize,
     /// The parked integration's counters.
@@ -334,7 +334,6 @@ impl LaneAnalyzer {
                 lyapunov_stats: Stats::default(),
                 run_stats: Stats::default(),
                 main: LaneSnapshot::new(N),
-                parked: false,
                 parked_from: 0,
                 main_stats: Stats::default(),
                 previous: Vec::with_capacity(block),
@@ -592,7 +591,6 @@ impl LaneAnalyzer {
         slot.used = 0;
         slot.periodic_only = false;
         slot.lyapunov_stats = Stats::default();
-        slot.parked = false;
         slot.place = Place::Plain(l);
         self.plain.owner[l] = Some(s);
         self.plain.stepper.reset_lane(l, 0.0, y0, N);
@@ -758,7 +756,6 @@ impl LaneAnalyzer {
         let stepper = &self.plain.stepper;
         stepper.save_lane(l, &mut slot.main);
         slot.main_stats = stepper.stats(l);
-        slot.parked = true;
         slot.parked_from = l;
         stepper.y_into(l, &mut self.y);
         let (t0, dt) = (stepper.t(l), slot.strobe.period());
@@ -830,7 +827,6 @@ impl LaneAnalyzer {
             return;
         }
         self.plain.stepper.restore_lane(l, &slot.main);
-        slot.parked = false;
         self.counters.returns += 1;
         if slot.parked_from != l {
             self.counters.moved_returns += 1;
@@ -928,7 +924,6 @@ impl LaneAnalyzer {
 
     /// A Lyapunov run ended: the exponent into the report, as `Analyzer::analyze` step (d).
     fn lyapunov_done(&mut self, s: usize, long: bool, result: Result<(), LyapunovError>) {
-        let band_of = |st: &AnalysisSettings, e: f64| (st.lyapunov_band * e).max(st.lyapunov_floor);
         let st = self.settings;
         let slot = &mut self.slots[s];
         slot.lyapunov_stats += slot.run_stats;
@@ -945,7 +940,7 @@ impl LaneAnalyzer {
             Ok(()) => {
                 slot.report.lyapunov_max = slot.short.exponents()[0];
                 slot.report.lyapunov_error = slot.short.errors()[0];
-                let band = band_of(&st, slot.report.lyapunov_error);
+                let band = st.zero_band(slot.report.lyapunov_error);
                 if slot.long.is_some()
                     && slot.report.period.is_none()
                     && slot.report.lyapunov_max.abs() <= band
@@ -977,8 +972,8 @@ impl LaneAnalyzer {
     fn main_stats(&self, s: usize) -> Stats {
         let slot = &self.slots[s];
         match slot.place {
-            Place::Plain(l) if !slot.parked => self.plain.stepper.stats(l),
-            _ => slot.main_stats,
+            Place::Plain(l) => self.plain.stepper.stats(l),
+            Place::Variational(_) | Place::Off => slot.main_stats,
         }
     }
 
@@ -1000,17 +995,12 @@ impl LaneAnalyzer {
             slot.report.lyapunov_max = f64::NAN;
             slot.report.lyapunov_error = f64::NAN;
             slot.report.lyapunov_spectrum = None;
-            match slot.place {
-                // Without a Lyapunov run the point is still in its plain lane.
-                Place::Plain(l) => return self.begin_transient(s, l),
-                Place::Variational(l) => {
-                    if let Some(v) = self.variational.as_mut() {
-                        v.owner[l] = None;
-                    }
-                }
-                Place::Off => {}
+            // Without a Lyapunov run the point is still in its plain lane.
+            if let Place::Plain(l) = slot.place {
+                return self.begin_transient(s, l);
             }
-            slot.phase = Phase::Transient;
+            self.release_lane(s);
+            self.slots[s].phase = Phase::Transient;
             return self.queue(s, true);
         }
         let stats = self.main_stats(s);
@@ -1024,8 +1014,17 @@ impl LaneAnalyzer {
 
     /// Slot `s` is done: its lane freed, its report handed out after the batch call.
     fn finish(&mut self, s: usize, report: PointReport) {
+        self.release_lane(s);
         let slot = &mut self.slots[s];
-        match slot.place {
+        slot.phase = Phase::Idle;
+        slot.run = None;
+        slot.model = None;
+        self.done[s] = Some(report);
+    }
+
+    /// Free the lane slot `s` holds, if any.
+    fn release_lane(&mut self, s: usize) {
+        match std::mem::replace(&mut self.slots[s].place, Place::Off) {
             Place::Plain(l) => self.plain.owner[l] = None,
             Place::Variational(l) => {
                 if let Some(v) = self.variational.as_mut() {
@@ -1034,12 +1033,6 @@ impl LaneAnalyzer {
             }
             Place::Off => {}
         }
-        slot.phase = Phase::Idle;
-        slot.place = Place::Off;
-        slot.run = None;
-        slot.model = None;
-        slot.parked = false;
-        self.done[s] = Some(report);
     }
 }
 

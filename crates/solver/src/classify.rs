@@ -133,6 +133,14 @@ impl Default for AnalysisSettings {
     }
 }
 
+impl AnalysisSettings {
+    /// Half-width of the zero band of λ for an exponent measured with standard error `error`:
+    /// the one formula of the scalar and the batched analysis.
+    pub(crate) fn zero_band(&self, error: f64) -> f64 {
+        (self.lyapunov_band * error).max(self.lyapunov_floor)
+    }
+}
+
 /// Invalid analysis settings.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AnalysisError {
@@ -389,8 +397,7 @@ impl Analyzer {
                         }
                         // Inconclusive (no period, λ inside its band): measure longer, on from
                         // where the first run ended.
-                        let band = (self.settings.lyapunov_band * report.lyapunov_error)
-                            .max(self.settings.lyapunov_floor);
+                        let band = self.settings.zero_band(report.lyapunov_error);
                         if let Some(long) = self.lyapunov_long.as_mut() {
                             if report.period.is_none() && report.lyapunov_max.abs() <= band {
                                 self.long_start.clear();
@@ -427,7 +434,7 @@ impl Analyzer {
 
             // A contracting response that does not repeat yet was cut off by the aperiodic
             // agreement test: go on with the transient, now waiting for a repeating sequence.
-            let band = self.band(report.lyapunov_error);
+            let band = self.settings.zero_band(report.lyapunov_error);
             let room = used + self.settings.record_periods + 2 * self.settings.transient_block
                 <= self.settings.max_transient_periods;
             if !periodic_only
@@ -448,11 +455,6 @@ impl Analyzer {
             self.label(&mut report, lyapunov_note);
             return report;
         }
-    }
-
-    /// Half-width of the zero band of λ.
-    fn band(&self, error: f64) -> f64 {
-        (self.settings.lyapunov_band * error).max(self.settings.lyapunov_floor)
     }
 
     /// (a) Transient blocks from the stepper's state until two successive blocks agree (only
@@ -584,9 +586,9 @@ impl<'a> Evidence<'a> {
         }
     }
 
-    /// Half-width of the zero band of λ.
+    /// Half-width of the zero band of λ ([`AnalysisSettings::zero_band`]).
     pub(crate) fn band(&self, error: f64) -> f64 {
-        (self.settings.lyapunov_band * error).max(self.settings.lyapunov_floor)
+        self.settings.zero_band(error)
     }
 
     /// Whether the transient blocks `previous` and `current` agree (see the module doc); with

@@ -584,11 +584,18 @@ impl<'a> ChainRun<'a> {
     }
 
     /// The next point to solve (its parameters and start state), writing the rows of points
-    /// whose parameters are invalid on the way; `None` when the chain is done.
+    /// whose parameters are invalid on the way; `None` when the chain is done. A point handed
+    /// out and not yet recorded is handed out again, with the same start state (so a chain whose
+    /// solver was lost, e.g. to a panic in a batch, goes on where it was).
     pub(crate) fn next_point(
         &mut self,
         progress: &Progress,
     ) -> Result<Option<(BevelParams, Vec<f64>)>, SweepError> {
+        if let Some(p) = &self.pending {
+            if let Some(params) = &p.params {
+                return Ok(Some((params.clone(), p.y0.clone())));
+            }
+        }
         while let Some(&task) = self.tasks.get(self.pos) {
             let mut note = None;
             let y0 = match (task.continued, self.carry.take()) {
@@ -657,12 +664,6 @@ impl<'a> ChainRun<'a> {
         Ok(())
     }
 
-    /// The point handed out and not yet recorded (parameters and start state), if any.
-    pub(crate) fn pending_point(&self) -> Option<(BevelParams, Vec<f64>)> {
-        let p = self.pending.as_ref()?;
-        Some((p.params.clone()?, p.y0.clone()))
-    }
-
     /// All points written: make the part files visible.
     pub(crate) fn commit(self) -> Result<(), SweepError> {
         self.sink.commit()
@@ -693,7 +694,7 @@ pub(crate) fn run_chain<S: PointSolver>(
 
 /// The one call into the solver, with its failures turned into statuses: an invalid model is
 /// `invalid-params`, a panic (a solver bug) is `solver-panic` and costs only this point.
-pub(crate) fn solve_guarded<S: PointSolver>(
+fn solve_guarded<S: PointSolver>(
     solver: &mut S,
     params: &BevelParams,
     y0: &[f64],

@@ -19,7 +19,7 @@ use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::report::PointReport;
 
 use crate::error::SweepError;
-use crate::execute::{run_chain, solve_guarded, ChainRun};
+use crate::execute::{run_chain, ChainRun};
 use crate::output::Status;
 use crate::plan::Plan;
 use crate::progress::Progress;
@@ -167,35 +167,15 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
         return Ok(());
     }
     let mut solver = AnalyzerSolver::new(plan);
+    // The chains in flight first (each from its pending point), then the rest of the queue.
     for slot in 0..POINTS {
-        let Some(chain) = feeder.chains[slot].as_mut() else {
+        let Some(chain) = feeder.chains[slot].take() else {
             continue;
         };
-        let mut point = chain.pending_point();
-        loop {
-            if queue.cancel.load(Ordering::Relaxed) {
-                break;
-            }
-            let Some((params, y0)) = point.take() else {
-                match chain.next_point(queue.progress)? {
-                    Some(p) => {
-                        point = Some(p);
-                        continue;
-                    }
-                    None => break,
-                }
-            };
-            let (status, report, why) = solve_guarded(&mut solver, &params, &y0);
-            chain.record(status, report, why, queue.progress)?;
+        if !run_chain(chain, &mut solver, queue.cancel, queue.progress)? {
+            return Ok(());
         }
-        if queue.cancel.load(Ordering::Relaxed) {
-            feeder.chains[slot] = None;
-        } else {
-            feeder.commit(slot);
-        }
-        if let Some(e) = feeder.error.take() {
-            return Err(e);
-        }
+        queue.computed.fetch_add(1, Ordering::Relaxed);
     }
     while let Some(chain) = queue.take() {
         if !run_chain(chain?, &mut solver, queue.cancel, queue.progress)? {
