@@ -132,7 +132,10 @@ fn event_location_keeps_high_order_on_the_dead_zone() {
 }
 
 /// Issue 6: DOP853's AVX2 copy of the step loop gives the same numbers as the baseline x86-64
-/// copy, bit for bit (Rust never fuses `a·b + c`, so the wider packing changes no rounding):
+/// copy, bit for bit. Rust never fuses `a·b + c` on its own, so the wider packing changes no
+/// rounding, and the fused multiply-adds the code asks for (`mul_add`: the stage sums, the
+/// model's support accelerations and polynomials) are one instruction in the AVX2 copy and an
+/// exactly rounded library call in the baseline one, so they round alike too:
 /// the polynomial model and the dead zone with events and frozen sides, over hundreds of steps
 /// from the zero state. (The tangent-vector stepper of `lyapunov` is the same `Dop853`.)
 #[test]
@@ -169,5 +172,61 @@ fn wide_and_baseline_step_loops_agree_bit_for_bit() {
         assert!(bits(&a, &b), "{preset}: Poincaré points differ");
         assert_eq!(da.len(), 3 * 60 * 32);
         assert!(bits(&da, &db), "{preset}: dense output differs");
+    }
+}
+
+/// The same for the RK4 and BDF step loops, which have AVX2 + FMA copies so that the model's
+/// `mul_add`s are instructions there too: the polynomial model and the dead zone with events,
+/// from the zero state, Poincaré points and step counters bit for bit.
+#[test]
+fn rk4_and_bdf_wide_and_baseline_copies_agree_bit_for_bit() {
+    use gearsweep_solver::integrate::{bdf::Bdf, rk4::Rk4};
+    if !Rk4::new(&Settings::default(), 0.01, DIM, 0).set_wide_kernels(true) {
+        eprintln!("this CPU has no AVX2 + FMA: only the baseline step loops exist here");
+        return;
+    }
+    let bits = |u: &[f64], v: &[f64]| {
+        u.len() == v.len() && u.iter().zip(v).all(|(x, y)| x.to_bits() == y.to_bits())
+    };
+    for preset in ["paper", "paper-deadzone"] {
+        let mut p = BevelParams::preset(preset).unwrap();
+        p.omega_h = 1.96;
+        let gear = BevelGear::new(&p).unwrap();
+        let tp = gear.forcing_period().unwrap();
+        let run_rk4 = |wide: bool| {
+            let mut st = Rk4::new(&Settings::default(), tp / 64.0, DIM, gear.n_events());
+            assert_eq!(st.set_wide_kernels(wide), wide);
+            st.reset(0.0, &[0.0; DIM]);
+            let mut pts = Vec::new();
+            Strobe::for_model(&gear, 0.0)
+                .unwrap()
+                .run(&mut st, &gear, 20, &mut pts, None);
+            (pts, st.stats())
+        };
+        let settings = Settings {
+            method: Method::Bdf { max_order: 5 },
+            rtol: 1e-8,
+            atol: 1e-8,
+            ..Settings::default()
+        };
+        let run_bdf = |wide: bool| {
+            let mut st = Bdf::new(&settings, DIM, gear.n_events());
+            assert_eq!(st.set_wide_kernels(wide), wide);
+            st.reset(0.0, &[0.0; DIM]);
+            let mut pts = Vec::new();
+            Strobe::for_model(&gear, 0.0)
+                .unwrap()
+                .run(&mut st, &gear, 20, &mut pts, None);
+            (pts, st.stats())
+        };
+        let ((a, sa), (b, sb)) = (run_rk4(true), run_rk4(false));
+        assert_eq!(sa, sb, "{preset}: RK4 step counters differ");
+        assert_eq!(a.len(), 20 * DIM, "{preset}: RK4 stopped early");
+        assert!(bits(&a, &b), "{preset}: RK4 Poincaré points differ");
+        let ((a, sa), (b, sb)) = (run_bdf(true), run_bdf(false));
+        assert_eq!(sa, sb, "{preset}: BDF step counters differ");
+        assert!(sa.accepted > 200, "{preset}: too short a test ({sa:?})");
+        assert_eq!(a.len(), 20 * DIM, "{preset}: BDF stopped early");
+        assert!(bits(&a, &b), "{preset}: BDF Poincaré points differ");
     }
 }

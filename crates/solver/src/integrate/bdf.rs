@@ -133,7 +133,10 @@ fn side_of(g: f64) -> i8 {
     }
 }
 
-/// The right-hand side, with the switching sides frozen when events are located.
+/// The right-hand side, with the switching sides frozen when events are located. Always
+/// inlined, as are the corrector and Newton loops around it, so that the model is compiled into
+/// [`Bdf`]'s AVX2 + FMA copy of the step loop.
+#[inline(always)]
 fn eval_rhs<M: Model + ?Sized>(
     model: &M,
     sides: Option<&[i8]>,
@@ -414,6 +417,8 @@ pub struct Bdf {
     jac_current: bool,
     mem: MemBuffer,
     stats: Stats,
+    /// Whether the step loop runs its AVX2 + FMA copy (the CPU has both).
+    wide: bool,
 }
 
 impl Bdf {
@@ -504,7 +509,16 @@ impl Bdf {
             jac_current: false,
             mem: MemBuffer::new(req),
             stats: Stats::default(),
+            wide: super::dop853::wide_kernels_available(),
         }
+    }
+
+    /// Choose the AVX2 + FMA copy of the step loop (`true`, the default where the CPU has both)
+    /// or the baseline x86-64 one; returns whether the AVX2 copy is now in use. Both give the
+    /// same numbers bit for bit (as `Dop853::set_wide_kernels`).
+    pub fn set_wide_kernels(&mut self, on: bool) -> bool {
+        self.wide = on && super::dop853::wide_kernels_available();
+        self.wide
     }
 
     /// Order used by the next step.
@@ -731,6 +745,7 @@ impl Bdf {
 
     /// Predictor and corrector of one step of size `self.h` at `self.order`, ending at `t_new`.
     /// On success `y_new`, `corr` hold the result.
+    #[inline(always)]
     fn solve_corrector<M: Model + ?Sized>(&mut self, model: &M, t_new: f64) -> Corrector {
         let n = self.dim;
         let k = self.order;
@@ -775,6 +790,7 @@ impl Bdf {
     }
 
     /// Simplified Newton on `d = c f(t_new, y_pred + d) − ψ`. `Err(non_finite)` on failure.
+    #[inline(always)]
     fn newton<M: Model + ?Sized>(&mut self, model: &M, t_new: f64, c: f64) -> Result<usize, bool> {
         let n = self.dim;
         self.corr.fill(0.0);
@@ -1112,6 +1128,38 @@ impl Stepper for Bdf {
     /// [`StopReason::StepTooSmall`] (backward integration is not supported) and a non-finite
     /// one [`StopReason::NonFinite`], all without stepping (as `Dop853` does).
     fn advance_to<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is only set when the running CPU reports AVX2 and FMA (`Bdf::new`).
+            return unsafe { self.advance_wide(model, t_end, observer) };
+        }
+        self.advance(model, t_end, observer)
+    }
+}
+
+impl Bdf {
+    /// [`Bdf::advance`] compiled for AVX2 + FMA: the same operations, so the same numbers, but
+    /// the model's fused multiply-adds are single instructions instead of calls (a baseline
+    /// x86-64 build has no FMA instruction), as in `Dop853::advance_wide`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_wide<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        self.advance(model, t_end, observer)
+    }
+
+    /// The body of [`Stepper::advance_to`], inlined into both compiled copies.
+    #[inline(always)]
+    fn advance<M: Model + ?Sized>(
         &mut self,
         model: &M,
         t_end: f64,

@@ -395,7 +395,7 @@ const BLOCK: usize = 4;
 
 /// Whether this CPU can run the AVX2 + FMA copy of the step loop (checked once per integrator;
 /// the check itself is a cached CPUID read).
-fn wide_kernels_available() -> bool {
+pub(crate) fn wide_kernels_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
@@ -468,7 +468,7 @@ fn block_sum<const N: usize>(ks: &[&[f64]; N], a: &[f64; N], b: usize) -> [f64; 
     }
     for m in 1..N {
         for l in 0..BLOCK {
-            s[l] += a[m] * kb[m][l];
+            s[l] = a[m].mul_add(kb[m][l], s[l]);
         }
     }
     s
@@ -500,7 +500,7 @@ fn combine<const N: usize>(
                 let yb = block(yb, 0);
                 let mut r = [0.0; BLOCK];
                 for l in 0..BLOCK {
-                    r[l] = yb[l] + h * s[l];
+                    r[l] = h.mul_add(s[l], yb[l]);
                 }
                 o.copy_from_slice(&r);
             }
@@ -867,13 +867,13 @@ impl Dop853 {
             let mut e3 = sb;
             for (&a, hm) in RBHH.a.iter().zip(&hb) {
                 for l in 0..BLOCK {
-                    e3[l] -= a * hm[l];
+                    e3[l] = (-a).mul_add(hm[l], e3[l]);
                 }
             }
             let y0b = block(y0b, 0);
             let (mut y1, mut r5, mut r3) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
             for l in 0..BLOCK {
-                y1[l] = y0b[l] + h * sb[l];
+                y1[l] = h.mul_add(sb[l], y0b[l]);
                 let sc = (atol + rtol * y0b[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
                 r5[l] = s5[l] / sc;
                 r3[l] = e3[l] / sc;

@@ -312,7 +312,7 @@ fn row_sum<const L: usize, const N: usize>(
     for m in 1..N {
         let km = &ks[m][i];
         for l in 0..L {
-            s[l] += a[m] * km[l];
+            s[l] = a[m].mul_add(km[l], s[l]);
         }
     }
     s
@@ -323,7 +323,7 @@ fn row_sum<const L: usize, const N: usize>(
 fn stage_state<const L: usize>(out: &mut [f64; L], y: &[f64; L], h: &[f64; L], sum: &[f64; L]) {
     let mut r = [0.0; L];
     for l in 0..L {
-        r[l] = y[l] + h[l] * sum[l];
+        r[l] = h[l].mul_add(sum[l], y[l]);
     }
     *out = r;
 }
@@ -408,12 +408,12 @@ fn update_row<const L: usize>(
     for (km, &a) in ks.2.iter().zip(&RBHH.a) {
         let km = &km[i];
         for l in 0..L {
-            e3[l] -= a * km[l];
+            e3[l] = (-a).mul_add(km[l], e3[l]);
         }
     }
     let mut y1 = [0.0; L];
     for l in 0..L {
-        y1[l] = y0[l] + h[l] * sb[l];
+        y1[l] = h[l].mul_add(sb[l], y0[l]);
         let sc = (atol + rtol * y0[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
         let r5 = s5[l] / sc;
         let r3 = e3[l] / sc;
@@ -476,7 +476,7 @@ fn stage_sum<const L: usize, const N: usize>(
     for m in 1..N {
         let r = stage_row(k, extra, dim, row.j[m], i);
         for l in 0..L {
-            s[l] += row.a[m] * r[l];
+            s[l] = row.a[m].mul_add(r[l], s[l]);
         }
     }
     s
@@ -511,7 +511,7 @@ fn build_lanes<M: LaneModel<L> + ?Sized, const L: usize>(
             let sum = stage_sum(k, extra, dim, row, i);
             let mut r = [0.0; L];
             for l in 0..L {
-                r[l] = y0[i][l] + h[l] * sum[l];
+                r[l] = h[l].mul_add(sum[l], y0[i][l]);
             }
             ytmp[i] = r;
         }
@@ -1141,7 +1141,7 @@ impl<const L: usize> Dop853Lanes<L> {
             let sb = row_sum(&ks.0, &RB.a, i);
             let (yi, out) = (&y0[i], &mut y_new[i]);
             for l in 0..L {
-                out[l] = yi[l] + h[l] * sb[l];
+                out[l] = h[l].mul_add(sb[l], yi[l]);
             }
         }
         let ErrorSums {

@@ -11,6 +11,7 @@
 //! - `h` must be finite and positive; otherwise `advance_to` reports
 //!   [`StopReason::StepTooSmall`] without stepping.
 
+use super::dop853::wide_kernels_available;
 use super::events::{stage_rhs, EventLocator, StepVerdict};
 use super::{DenseOutput, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
@@ -41,6 +42,8 @@ pub struct Rk4 {
     freeze: bool,
     stats: Stats,
     started: bool,
+    /// Whether the step loop runs its AVX2 + FMA copy (the CPU has both).
+    wide: bool,
 }
 
 /// Cubic Hermite interpolant on one step.
@@ -96,11 +99,21 @@ impl Rk4 {
             freeze: settings.locate_events && n_events > 0,
             stats: Stats::default(),
             started: false,
+            wide: wide_kernels_available(),
         }
+    }
+
+    /// Choose the AVX2 + FMA copy of the step loop (`true`, the default where the CPU has both)
+    /// or the baseline x86-64 one; returns whether the AVX2 copy is now in use. Both give the
+    /// same numbers bit for bit (as `Dop853::set_wide_kernels`).
+    pub fn set_wide_kernels(&mut self, on: bool) -> bool {
+        self.wide = on && wide_kernels_available();
+        self.wide
     }
 
     /// One RK4 step of size `h` from `(t, y)` into `y_new`, and `f1 = f(t_new, y_new)`.
     /// Returns whether everything stayed finite.
+    #[inline(always)]
     fn step<M: Model + ?Sized>(&mut self, model: &M, h: f64, t_new: f64) -> bool {
         let t = self.t;
         let half = 0.5 * h;
@@ -170,6 +183,38 @@ impl Stepper for Rk4 {
         if t_end < self.t || !(self.h.is_finite() && self.h > 0.0) {
             return StopReason::StepTooSmall;
         }
+        #[cfg(target_arch = "x86_64")]
+        if self.wide {
+            // SAFETY: `wide` is only set when the running CPU reports AVX2 and FMA (`Rk4::new`).
+            return unsafe { self.advance_wide(model, t_end, observer) };
+        }
+        self.advance(model, t_end, observer)
+    }
+}
+
+impl Rk4 {
+    /// [`Rk4::advance`] compiled for AVX2 + FMA: the same operations, so the same numbers, but
+    /// the model's fused multiply-adds are single instructions instead of calls (as in
+    /// `Dop853::advance_wide`; a baseline build has no FMA instruction).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_wide<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        self.advance(model, t_end, observer)
+    }
+
+    /// The step loop of [`Stepper::advance_to`], after its checks.
+    #[inline(always)]
+    fn advance<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
         if !self.started {
             model.rhs(self.t, &self.y, &mut self.f0);
             self.stats.rhs_evals += 1;

@@ -26,12 +26,16 @@ pub fn dead_zone_slope(x: f64, b: f64) -> f64 {
     }
 }
 
-/// `P(u) = a1 u + a3 u³ + a5 u⁵ + a7 u⁷` and `P'(u)`, by Horner in `u²`.
+/// `P(u) = a1 u + a3 u³ + a5 u⁵ + a7 u⁷` and `P'(u)`, by Horner in `u²` with fused
+/// multiply-adds (the batched model calls this same function, so its lanes round alike).
 #[inline(always)]
 pub fn odd_poly(a: &[f64; 4], u: f64) -> (f64, f64) {
     let u2 = u * u;
-    let p = u * (a[0] + u2 * (a[1] + u2 * (a[2] + u2 * a[3])));
-    let dp = a[0] + u2 * (3.0 * a[1] + u2 * (5.0 * a[2] + u2 * 7.0 * a[3]));
+    let p = u * u2.mul_add(u2.mul_add(u2.mul_add(a[3], a[2]), a[1]), a[0]);
+    let dp = u2.mul_add(
+        u2.mul_add((7.0 * a[3]).mul_add(u2, 5.0 * a[2]), 3.0 * a[1]),
+        a[0],
+    );
     (p, dp)
 }
 

@@ -225,7 +225,8 @@ impl BevelGear {
     }
 
     /// The vector field with the mesh stiffness `kt`, the excitation `f` and the backlash force
-    /// `g` given: the one place eq. (3) is written.
+    /// `g` given: the one place eq. (3) is written. Each support acceleration and the mesh row
+    /// accumulate their terms with fused multiply-adds (`model::lanes` mirrors them exactly).
     #[inline(always)]
     fn field(&self, kt: f64, f: f64, y: &[f64; DIM], g: f64, dydt: &mut [f64; DIM]) {
         let vn = y[VN];
@@ -237,15 +238,16 @@ impl BevelGear {
         let gk = g * ks;
         let mut sum = 0.0;
         for i in 0..6 {
-            let acc = -self.two_zeta[i] * y[7 + i]
-                - self.damp_coupling[i] * vn
-                - self.k[i] * y[i]
-                - self.force_coupling[i] * gk;
+            let acc = -self.two_zeta[i] * y[7 + i];
+            let acc = (-self.damp_coupling[i]).mul_add(vn, acc);
+            let acc = (-self.k[i]).mul_add(y[i], acc);
+            let acc = (-self.force_coupling[i]).mul_add(gk, acc);
             dydt[7 + i] = acc;
-            sum += self.m[i] * acc;
+            sum = self.m[i].mul_add(acc, sum);
         }
         dydt[..7].copy_from_slice(&y[7..]);
-        dydt[VN] = f - self.two_zeta_h_c6 * vn - kt * self.c6 * g - sum;
+        let mesh = (-self.two_zeta_h_c6).mul_add(vn, f);
+        dydt[VN] = (-(kt * self.c6)).mul_add(g, mesh) - sum;
     }
 
     /// `g(x)` and `g'(x)` on the branch of the sides a step started on (`sides` as in
@@ -407,15 +409,15 @@ impl Model for BevelGear {
             let v13 = vj[VN];
             let mut sum = 0.0;
             for i in 0..6 {
-                let acc = -self.two_zeta[i] * vj[7 + i]
-                    - self.damp_coupling[i] * v13
-                    - self.k[i] * vj[i]
-                    - self.force_coupling[i] * gks * v6;
+                let acc = -self.two_zeta[i] * vj[7 + i];
+                let acc = (-self.damp_coupling[i]).mul_add(v13, acc);
+                let acc = (-self.k[i]).mul_add(vj[i], acc);
+                let acc = (-(self.force_coupling[i] * gks)).mul_add(v6, acc);
                 dvj[7 + i] = acc;
-                sum += self.m[i] * acc;
+                sum = self.m[i].mul_add(acc, sum);
             }
             dvj[..7].copy_from_slice(&vj[7..]);
-            dvj[VN] = -self.two_zeta_h_c6 * v13 - mesh_slope * v6 - sum;
+            dvj[VN] = (-mesh_slope).mul_add(v6, -self.two_zeta_h_c6 * v13) - sum;
         }
         true
     }

@@ -7,9 +7,12 @@
 //! whole `[f64; L]` rows. [`BevelLanes`] is that right-hand side. Each lane carries its own
 //! coefficients (stored component-major, `row[l]`), and the arithmetic is, lane by lane, the
 //! very sequence of IEEE operations of [`BevelGear`]'s `rhs` (and of its fused tangent
-//! evaluation): Rust never contracts `a·b + c` into a fused multiply-add, so the same operations
-//! in the same order give the same bits. Every lane therefore gets exactly the scalar model's
-//! numbers, and a sweep's output does not depend on how its points were grouped into lanes.
+//! evaluation): Rust never contracts `a·b + c` into a fused multiply-add on its own, and the
+//! fused multiply-adds both sides ask for (`mul_add`, in the same places) round once whether
+//! they are one instruction (the AVX2 and AVX-512 copies) or a library call (a baseline build),
+//! so the same operations in the same order give the same bits. Every lane therefore gets
+//! exactly the scalar model's numbers, and a sweep's output does not depend on how its points
+//! were grouped into lanes.
 //!
 //! Only what vectorises without branches is batched: the polynomial backlash (the dead zone has
 //! kinks located as events, lane by lane, so it stays scalar), and all lanes share the model's
@@ -389,14 +392,18 @@ impl<const L: usize> BevelLanes<L> {
             dydt[i] = *dq;
             let out = &mut dydt[7 + i];
             for l in 0..L {
-                let acc = -tz[l] * dq[l] - dc[l] * vn[l] - kk[l] * q[l] - fc[l] * gk[l];
+                let acc = -tz[l] * dq[l];
+                let acc = (-dc[l]).mul_add(vn[l], acc);
+                let acc = (-kk[l]).mul_add(q[l], acc);
+                let acc = (-fc[l]).mul_add(gk[l], acc);
                 out[l] = acc;
-                sum[l] += m[l] * acc;
+                sum[l] = m[l].mul_add(acc, sum[l]);
             }
         }
         dydt[XN] = *vn;
         for l in 0..L {
-            dydt[VN][l] = f[l] - self.two_zeta_h_c6[l] * vn[l] - kt[l] * self.c6[l] * g[l] - sum[l];
+            let mesh = (-self.two_zeta_h_c6[l]).mul_add(vn[l], f[l]);
+            dydt[VN][l] = (-(kt[l] * self.c6[l])).mul_add(g[l], mesh) - sum[l];
         }
     }
 
@@ -431,14 +438,18 @@ impl<const L: usize> BevelLanes<L> {
             dv[i] = *dq;
             let out = &mut dv[7 + i];
             for l in 0..L {
-                let acc = -tz[l] * dq[l] - dc[l] * v13[l] - kk[l] * q[l] - fc[l] * gks[l] * v6[l];
+                let acc = -tz[l] * dq[l];
+                let acc = (-dc[l]).mul_add(v13[l], acc);
+                let acc = (-kk[l]).mul_add(q[l], acc);
+                let acc = (-(fc[l] * gks[l])).mul_add(v6[l], acc);
                 out[l] = acc;
-                sum[l] += m[l] * acc;
+                sum[l] = m[l].mul_add(acc, sum[l]);
             }
         }
         dv[XN] = *v13;
         for l in 0..L {
-            dv[VN][l] = -self.two_zeta_h_c6[l] * v13[l] - mesh_slope[l] * v6[l] - sum[l];
+            let mesh = -self.two_zeta_h_c6[l] * v13[l];
+            dv[VN][l] = (-mesh_slope[l]).mul_add(v6[l], mesh) - sum[l];
         }
     }
 }
@@ -742,7 +753,8 @@ mod tests {
     }
 
     /// Bit identity holds when the same code is compiled for AVX-512 and for AVX2 with FMA, as
-    /// the batched integrator compiles it (no fused multiply-add may appear). Also the function
+    /// the batched integrator compiles it (no fused multiply-add may appear beyond the explicit
+    /// `mul_add`s, which the scalar model has in the same places). Also the function
     /// to read with `objdump` for the vector code. Skipped where the CPU lacks the features.
     #[cfg(target_arch = "x86_64")]
     #[test]

@@ -88,12 +88,15 @@ fn reduced_sin_cos(x: f64, kf: f64) -> (f64, f64) {
     let r = hi + lo;
     let y = (hi - r) + lo;
     let z = r * r;
-    // sin(r + y) ≈ r + r³·p(r²) + y·(1 − r²/2), fdlibm's order of operations.
+    // sin(r + y) ≈ r + r³·p(r²) + y·(1 − r²/2), fdlibm's order of operations, its polynomials
+    // by Horner with fused multiply-adds (one rounding per degree; the reduction above stays
+    // unfused, its exactness argument needs the separate products).
     let v = z * r;
-    let q = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    let q = z.mul_add(z.mul_add(z.mul_add(z.mul_add(S6, S5), S4), S3), S2);
     let s = r - ((z * (0.5 * y - v * q) - y) - v * S1);
     // cos(r + y) ≈ 1 − r²/2 + r⁴·p(r²) − r·y, with the rounding error of 1 − r²/2 added back.
-    let p = z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let pc = z.mul_add(z.mul_add(z.mul_add(C6, C5), C4), C3);
+    let p = z * z * z.mul_add(z.mul_add(pc, C2), C1);
     let hz = 0.5 * z;
     let w1 = 1.0 - hz;
     let c = w1 + (((1.0 - w1) - hz) + (p - r * y));
