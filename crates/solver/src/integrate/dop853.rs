@@ -7,7 +7,8 @@
 //!   `sc_i = atol + rtol·max(|y0_i|, |y1_i|)`, so the estimate behaves like an 8th-order one.
 //! - Step control: PI ("Lund") stabilisation as in DOP853: `fac = err^(1/8 − 0.2β) / err_old^β`
 //!   with `β = 0.04`, safety `0.9`, new step within `[h/3, 6h]`; no growth right after a
-//!   rejection.
+//!   rejection. The powers are `control::pow_pos` (faithfully rounded, the same bits on every
+//!   machine and in every lane of [`super::lanes`]), not libm's `pow`.
 //! - First step: Hairer's `hinit` (an explicit Euler probe of the second derivative).
 //! - FSAL: the last stage `f(t + h, y1)` is the next step's first.
 //! - Dense output: the 7th-order continuous extension of DOP853 (3 extra stages). The extra
@@ -26,6 +27,7 @@
 
 use std::cell::RefCell;
 
+use super::control::pow_pos;
 use super::events::{stage_rhs, EventLocator, StepVerdict};
 use super::{DenseOutput, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
@@ -254,7 +256,7 @@ use tableau::{A, BHH, B_ROW, C, D, E5, STAGES};
 /// Safety factor of the step-size proposal.
 const SAFETY: f64 = 0.9;
 /// PI stabilisation exponent (Hairer's `beta`).
-const BETA: f64 = 0.04;
+pub(crate) const BETA: f64 = 0.04;
 /// Exponent of the current error in the proposal.
 pub(crate) const EXPO: f64 = 1.0 / 8.0 - BETA * 0.2;
 /// Smallest ratio `h_new / h`.
@@ -643,10 +645,12 @@ pub(crate) fn rejected_proposal(h: f64, fac_err: f64) -> f64 {
     h / (1.0 / FAC_MIN).min(fac_err / SAFETY)
 }
 
-/// After an accepted step of size `h` with error `err` (`fac_err = err^EXPO`): the next proposal
-/// and the new PI memory. `landing`: the step was shortened to land on a requested time
-/// (`h < h_prop`); then the next one tries at least the proposal from before, and the shortened
-/// step's (small) error stays out of the PI memory, which keeps that of the last full step.
+/// After an accepted step of size `h` with error `err` (`fac_err = err^EXPO`, `err_old_beta =
+/// err_old^BETA`, both by [`pow_pos`], which the lane batch takes for all lanes at once): the
+/// next proposal and the new PI memory. `landing`: the step was shortened to land on a
+/// requested time (`h < h_prop`); then the next one tries at least the proposal from before,
+/// and the shortened step's (small) error stays out of the PI memory, which keeps that of the
+/// last full step.
 /// Remembering it disturbed the following steps: on the paper model at ω_h = 1.5 sampled every
 /// period, 3 of 18 attempts per period were rejected against 1.9 of 16.4 in one call (test
 /// `landing_on_section_times_keeps_the_step_sequence`, tests/integrators.rs).
@@ -658,11 +662,12 @@ pub(crate) fn accepted_proposal(
     fac_err: f64,
     h_prop: f64,
     err_old: f64,
+    err_old_beta: f64,
     rejected_last: bool,
     landing: bool,
     h_max: f64,
 ) -> (f64, f64) {
-    let fac = (fac_err / err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+    let fac = (fac_err / err_old_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
     if landing {
         ((h / fac).min(h_max).max(h_prop), err_old)
     } else {
@@ -1030,7 +1035,7 @@ impl Dop853 {
             }
             nonfinite_trials = 0;
             let err = trial.err;
-            let fac_err = err.powf(EXPO);
+            let fac_err = pow_pos(err, EXPO);
 
             if err > 1.0 {
                 // Rejected: shrink (at most threefold), no PI memory update.
@@ -1061,6 +1066,7 @@ impl Dop853 {
                     fac_err,
                     self.h_prop,
                     self.err_old,
+                    pow_pos(self.err_old, BETA),
                     self.rejected_last,
                     clipped && h < self.h_prop,
                     self.h_max,

@@ -18,7 +18,9 @@
 //! Layout: component-major (structure of arrays) as [`LaneModel`]: the state is `y[i][l]`
 //! (component `i`, lane `l`), the stages `k[s·dim + i][l]`. The stage states
 //! `y + h Σ a_sj k_j` are loops over components × lanes with a per-lane `h[l]` and stage times
-//! `t[l] + c_s h[l]`. The step control (step choice, clipping, `powf`, accept/reject, PI memory)
+//! `t[l] + c_s h[l]`. The step control's two powers, `err^EXPO` and `err_old^BETA`, are taken
+//! for all lanes in one vectorised pass (`control::pow_pos_lanes`, bit for bit the scalar
+//! integrator's `pow_pos`); the rest of it (step choice, clipping, accept/reject, PI memory)
 //! runs per lane, in scalar code, after each vectorised attempt. The FSAL stage is evaluated for
 //! all lanes (only accepted lanes commit it). Lanes without a request, or whose request stopped,
 //! go through the vector step with `h = 0` on their own state and are ignored. The first step,
@@ -45,11 +47,12 @@
 
 use std::cell::RefCell;
 
+use super::control::pow_pos_lanes;
 use super::dop853::tableau::{C, STAGES};
 use super::dop853::{
-    accepted_proposal, initial_choice, initial_trial, rejected_proposal, Row, ERR_OLD_MIN, EXPO,
-    K_FSAL, K_MAIN, LAND_STRETCH, MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3, R4,
-    R5, R6, R7, R8, R9, RB, RBHH, RD, RE5, UROUND,
+    accepted_proposal, initial_choice, initial_trial, rejected_proposal, Row, BETA, ERR_OLD_MIN,
+    EXPO, K_FSAL, K_MAIN, LAND_STRETCH, MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3,
+    R4, R5, R6, R7, R8, R9, RB, RBHH, RD, RE5, UROUND,
 };
 use super::{DenseOutput, Settings, Stats, StopReason};
 use crate::model::LaneModel;
@@ -899,6 +902,19 @@ impl<const L: usize> Dop853Lanes<L> {
                 }
             }
             let kernels = *kernels;
+            // Both powers of the step control for all lanes in one vectorisable pass. Idle
+            // lanes and non-finite trials (whose powers are not used) take 1, which keeps them
+            // off the library path.
+            let err_in: [f64; L] = std::array::from_fn(|l| {
+                if stepping[l] & trials.finite[l] {
+                    trials.err[l]
+                } else {
+                    1.0
+                }
+            });
+            let fac_errs = pow_pos_lanes(&err_in, EXPO);
+            let err_olds: [f64; L] = std::array::from_fn(|l| lanes[l].err_old);
+            let err_old_betas = pow_pos_lanes(&err_olds, BETA);
             for l in 0..L {
                 if !stepping[l] {
                     continue;
@@ -921,7 +937,7 @@ impl<const L: usize> Dop853Lanes<L> {
                 }
                 c.nonfinite_trials = 0;
                 let err = trials.err[l];
-                let fac_err = err.powf(EXPO);
+                let fac_err = fac_errs[l];
                 if err > 1.0 {
                     c.stats.rejected += 1;
                     c.h_prop = rejected_proposal(hl, fac_err);
@@ -943,6 +959,7 @@ impl<const L: usize> Dop853Lanes<L> {
                     fac_err,
                     c.h_prop,
                     c.err_old,
+                    err_old_betas[l],
                     c.rejected_last,
                     clipped[l] && hl < c.h_prop,
                     *h_max,

@@ -13,6 +13,7 @@
 //! the step sequence.
 
 pub mod bdf;
+mod control;
 pub mod dop853;
 pub mod events;
 pub mod lanes;
