@@ -10,7 +10,9 @@
 //! `rhs_and_tangents`). Criterion reports each lane call per 8 elements; the bench also prints
 //! ns per lane evaluation. The bench binary is compiled for baseline x86-64 (SSE2), so the lane
 //! call is also timed through `#[target_feature]` copies for AVX2+FMA and AVX-512, as the
-//! batched integrator dispatches them.
+//! batched integrator dispatches them, and the scalar call through an AVX2+FMA copy, as the
+//! scalar step loops run it (`bevel_rhs_paper`; `bevel_rhs_paper/baseline` is the SSE2 build,
+//! where each of the model's `mul_add`s is a call of the library's exactly rounded `fma`).
 //!
 //! `cargo bench --bench rhs`
 
@@ -42,13 +44,48 @@ fn bench_rhs(c: &mut Criterion) {
     let y = attractor_state(&model);
     let mut dydt = [0.0; DIM];
     let mut t = 0.0;
-    c.bench_function("bevel_rhs_paper", |b| {
+    // As the step loops run it: their AVX2 + FMA copies, where the model's `mul_add`s are
+    // instructions. The baseline build calls the library's exactly rounded `fma` for each,
+    // the same numbers at several times the cost; timed too, for the record.
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        c.bench_function("bevel_rhs_paper", |b| {
+            b.iter(|| {
+                t += 1e-3;
+                // SAFETY: AVX2 and FMA were detected just above.
+                unsafe { rhs_avx2(&model, black_box(t), black_box(&y), &mut dydt) };
+                black_box(&dydt);
+            })
+        });
+    }
+    c.bench_function("bevel_rhs_paper/baseline", |b| {
         b.iter(|| {
             t += 1e-3;
             model.rhs(black_box(t), black_box(&y), &mut dydt);
             black_box(&dydt);
         })
     });
+}
+
+/// The scalar right-hand side compiled for AVX2 + FMA, as DOP853's wide step loop compiles it.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rhs_avx2(m: &BevelGear, t: f64, y: &[f64], d: &mut [f64]) {
+    m.rhs(t, y, d)
+}
+
+/// The scalar fused tangent evaluation compiled for AVX2 + FMA.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rhs_and_tangents_avx2(m: &BevelGear, t: f64, y: &[f64], v: &[f64], d: &mut [f64]) {
+    let (ds, dv) = d.split_at_mut(DIM);
+    m.rhs_and_tangents(t, y, &[], v, 1, ds, dv);
 }
 
 /// Lanes in the batched bench (AVX-512 width).
@@ -154,7 +191,25 @@ fn bench_lanes(c: &mut Criterion) {
         let y0: Vec<f64> = (0..n).map(|i| y[i][0]).collect();
         let mut d0 = vec![0.0; n];
         let mut t = 0.0;
+        // The scalar model through its AVX2 + FMA copy where the CPU has one (as the scalar
+        // step loop runs it), else the baseline build.
+        #[cfg(target_arch = "x86_64")]
+        let wide = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+        #[cfg(not(target_arch = "x86_64"))]
+        let wide = false;
         let scalar_call = |t: f64, d0: &mut [f64]| {
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: AVX2 and FMA were detected above.
+                unsafe {
+                    if tangent {
+                        rhs_and_tangents_avx2(scalar, t, &y0[..DIM], &y0[DIM..], d0);
+                    } else {
+                        rhs_avx2(scalar, t, &y0, d0);
+                    }
+                }
+                return;
+            }
             if tangent {
                 let (ds, dv) = d0.split_at_mut(DIM);
                 scalar.rhs_and_tangents(t, &y0[..DIM], &[], &y0[DIM..], 1, ds, dv);
@@ -175,7 +230,8 @@ fn bench_lanes(c: &mut Criterion) {
             scalar_call(black_box(t), &mut d0);
             black_box(&d0);
         });
-        println!("bevel_rhs_per_lane scalar dim {n}: {ns:.1} ns per evaluation");
+        let copy = if wide { "avx2" } else { "sse2" };
+        println!("bevel_rhs_per_lane scalar ({copy}) dim {n}: {ns:.1} ns per evaluation");
 
         let mut lanes = BevelLanes::<L>::new(&models[0], tangent).expect("polynomial backlash");
         for (l, m) in models.iter().enumerate() {

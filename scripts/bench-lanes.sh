@@ -4,7 +4,8 @@
 # independent mode, full classification, on all cores, alternating REPEATS times (default 2),
 # best time of each. All must write the same regimes.parquet and poincare.parquet, byte for
 # byte. With BASE (another build of gearsweep, e.g. the previous commit's), its batched path
-# (`run --lanes`) is timed in the same rounds too.
+# (`run --lanes`) is timed in the same rounds too; whether its files equal this build's is
+# reported separately (a build whose arithmetic changed writes other numbers).
 #
 #   scripts/bench-lanes.sh [N] [REPEATS] [BASE]
 set -euo pipefail
@@ -22,21 +23,20 @@ sed -e "s/linspace = \[1.5, 2.5, 201\]/linspace = [1.5, 2.5, $n]/" \
 calc() { python3 -c "print($1)"; }
 t() { local s e; s=$(date +%s.%N); "$@" > /dev/null; e=$(date +%s.%N); calc "$e - $s"; }
 best() { python3 -c "import sys; print(min(float(x) for x in sys.argv[1:]))" "$@"; }
-ts=() tl=() tb=() same=yes
+ts=() tl=() tb=() same=yes same_base=yes
 for r in $(seq 1 "$repeats"); do
   rm -rf "$work/s" "$work/l" "$work/b"
   ts+=("$(t "$bin" run "$work/indep.toml" --out "$work/s" --quiet --lanes off)")
   tl+=("$(t "$bin" run "$work/indep.toml" --out "$work/l" --quiet --lanes on)")
-  dirs=(l)
+  for f in regimes.parquet poincare.parquet; do
+    cmp -s "$work/s/$f" "$work/l/$f" || same=NO
+  done
   if [ -n "$base" ]; then
     tb+=("$(t "$base" run "$work/indep.toml" --out "$work/b" --quiet --lanes)")
-    dirs+=(b)
-  fi
-  for d in "${dirs[@]}"; do
     for f in regimes.parquet poincare.parquet; do
-      cmp -s "$work/s/$f" "$work/$d/$f" || same=NO
+      cmp -s "$work/s/$f" "$work/b/$f" || same_base=no
     done
-  done
+  fi
   echo "run $r: off ${ts[-1]} s, on ${tl[-1]} s${base:+, base --lanes ${tb[-1]} s}" >&2
 done
 b_s=$(best "${ts[@]}")
@@ -48,6 +48,6 @@ printf -- '--lanes on  : %6.1f s  %6.1f points/s  (%.2fx)\n' \
   "$b_l" "$(calc "$n / $b_l")" "$(calc "$b_s / $b_l")"
 if [ -n "$base" ]; then
   b_b=$(best "${tb[@]}")
-  printf -- 'base --lanes: %6.1f s  %6.1f points/s  (%.2fx)\n' \
-    "$b_b" "$(calc "$n / $b_b")" "$(calc "$b_s / $b_b")"
+  printf -- 'base --lanes: %6.1f s  %6.1f points/s  (%.2fx); its files the same: %s\n' \
+    "$b_b" "$(calc "$n / $b_b")" "$(calc "$b_s / $b_b")" "$same_base"
 fi

@@ -24,14 +24,10 @@ if ! "$PY" -c "import scipy, numpy" 2>/dev/null; then
     echo "installing scipy and numpy with pip ..." >&2
     "$PY" -m pip install --quiet scipy numpy
 fi
-# The model's fused multiply-adds (`mul_add`) are single instructions only where the code is
-# compiled with FMA: gearsweep's step loops have AVX2 + FMA copies chosen at run time, but
-# ode_solvers' loop has none, and built for baseline x86-64 every `mul_add` in the shared
-# right-hand side would be a library call. So the peers are built for x86-64-v3 (AVX2 + FMA)
-# where the CPU has it: the same instructions for both loops, a fair comparison.
-if grep -qw avx2 /proc/cpuinfo && grep -qw fma /proc/cpuinfo; then
-    export RUSTFLAGS="${RUSTFLAGS:-} -C target-cpu=x86-64-v3"
-fi
+# Built with default flags, as a user builds ode_solvers; the peer calls the shared model
+# through an AVX2 + FMA copy (see `rhs_fma` in its source), as gearsweep's step loops do.
+# PEER_RUSTFLAGS="-C target-cpu=x86-64-v3" builds both Rust loops for AVX2 + FMA instead.
+export RUSTFLAGS="${PEER_RUSTFLAGS:-${RUSTFLAGS:-}}"
 echo "building the Rust peers (release) ..." >&2
 cargo build --release --quiet --manifest-path scripts/peers/ode_solvers_peer/Cargo.toml
 exec "$PY" scripts/peers/scipy_peer.py \

@@ -43,24 +43,63 @@ type State = SVector<f64, DIM>;
 /// The autonomous form: the state with the time appended.
 type StateT = SVector<f64, { DIM + 1 }>;
 
-/// The gear model seen through `ode_solvers`' trait: the very same `rhs`.
-struct Peer<'a>(&'a BevelGear);
+/// `BevelGear::rhs` compiled for AVX2 + FMA, as gearsweep's step loops compile it. The model
+/// uses fused multiply-adds (`mul_add`), which in this peer's default (baseline x86-64) build
+/// would each be a library call: several times the cost, a handicap no user's own right-hand
+/// side would have. So ode_solvers' loop is built as a user builds it and the model it calls
+/// costs what it costs inside gearsweep (plus one call, as it cannot be inlined across the
+/// target-feature boundary).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rhs_fma(model: &BevelGear, t: f64, y: &[f64], dy: &mut [f64]) {
+    model.rhs(t, y, dy)
+}
+
+/// The model's right-hand side through [`rhs_fma`] where the CPU has AVX2 and FMA.
+#[inline(always)]
+fn model_rhs(model: &BevelGear, wide: bool, t: f64, y: &[f64], dy: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is set only when AVX2 and FMA were detected (`fma_available`).
+        return unsafe { rhs_fma(model, t, y, dy) };
+    }
+    let _ = wide;
+    model.rhs(t, y, dy)
+}
+
+fn fma_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The gear model seen through `ode_solvers`' trait: the very same `rhs` (and whether to call
+/// its AVX2 + FMA copy).
+struct Peer<'a>(&'a BevelGear, bool);
 
 impl System<f64, State> for Peer<'_> {
     fn system(&self, t: f64, y: &State, dy: &mut State) {
-        self.0.rhs(t, y.as_slice(), dy.as_mut_slice());
+        model_rhs(self.0, self.1, t, y.as_slice(), dy.as_mut_slice());
     }
 }
 
 /// The autonomous form `(y, t)' = (f(t, y), 1)`: the time the model sees comes from the state,
 /// so a wrong stage node cannot reach it.
-struct PeerAutonomous<'a>(&'a BevelGear);
+struct PeerAutonomous<'a>(&'a BevelGear, bool);
 
 impl System<f64, StateT> for PeerAutonomous<'_> {
     fn system(&self, _t: f64, y: &StateT, dy: &mut StateT) {
         let (y, t) = y.as_slice().split_at(DIM);
         let (dy, dt) = dy.as_mut_slice().split_at_mut(DIM);
-        self.0.rhs(t[0], y, dy);
+        model_rhs(self.0, self.1, t[0], y, dy);
         dt[0] = 1.0;
     }
 }
@@ -215,9 +254,9 @@ fn run_ode_solvers(model: &BevelGear, a: &Args, raw: bool) -> Result<Run, String
         }};
     }
     if raw {
-        solve!(Peer(model), State::zeros())
+        solve!(Peer(model, fma_available()), State::zeros())
     } else {
-        solve!(PeerAutonomous(model), StateT::zeros())
+        solve!(PeerAutonomous(model, fma_available()), StateT::zeros())
     }
 }
 
