@@ -76,7 +76,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Analyse 8 points at a time, one per SIMD lane: auto (the default) when there are at
-    /// least 4 chains per lane and thread, on, or off. The same results bit for bit either
+    /// least 4 chains per lane and thread and the CPU has AVX2 + FMA, on, or off. The same results bit for bit either
     /// way; 1.3-1.65x faster on independent sweeps of 100-1,000 points (docs/performance.md,
     /// section 3b).
     /// A bare `--lanes` means on.

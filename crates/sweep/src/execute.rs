@@ -65,8 +65,9 @@ pub struct RunOptions {
 /// exponent ([`gearsweep_solver::batch::batchable`]); other settings always run point by point.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Lanes {
-    /// Batched when the settings allow it and every worker has at least
-    /// [`Lanes::AUTO_CHAINS_PER_LANE`] chains per lane to compute.
+    /// Batched when the settings allow it, every worker has at least
+    /// [`Lanes::AUTO_CHAINS_PER_LANE`] chains per lane to compute, and the CPU has the batch's
+    /// vector copies (AVX2 + FMA at least: without them a batch only adds bookkeeping).
     #[default]
     Auto,
     /// Batched whenever the settings allow it.
@@ -494,10 +495,18 @@ fn use_lanes(plan: &Plan, mode: Lanes, chains: usize, threads: usize) -> bool {
     let enough = chains >= Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES * threads;
     gearsweep_solver::batch::batchable(&plan.analysis, &plan.integrator)
         && match mode {
-            Lanes::Auto => enough,
+            Lanes::Auto => enough && simd_lanes(),
             Lanes::On => true,
             Lanes::Off => false,
         }
+}
+
+/// Whether the batched step loop has a vector copy on this CPU (AVX2 + FMA or AVX-512). Without
+/// one it runs the baseline copy, where the model's fused multiply-adds are library calls as in
+/// the point-by-point path, so batching gains nothing.
+fn simd_lanes() -> bool {
+    use gearsweep_solver::integrate::lanes::Kernels;
+    Kernels::widest() != Kernels::Baseline
 }
 
 /// Remove temporaries a killed run left in `parts` (only when no other process writes there).
@@ -989,7 +998,8 @@ mod tests {
         let per_worker = Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES;
         for threads in [1, 2, 5] {
             let enough = per_worker * threads;
-            assert!(use_lanes(&dop, Lanes::Auto, enough, threads));
+            // On a CPU without AVX2 + FMA, `auto` never batches.
+            assert_eq!(use_lanes(&dop, Lanes::Auto, enough, threads), simd_lanes());
             assert!(!use_lanes(&dop, Lanes::Auto, enough - 1, threads));
             assert!(use_lanes(&dop, Lanes::On, 1, threads));
             assert!(!use_lanes(&dop, Lanes::Off, enough, threads));
