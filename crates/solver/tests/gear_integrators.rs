@@ -175,6 +175,20 @@ fn wide_and_baseline_step_loops_agree_bit_for_bit() {
     }
 }
 
+/// `periods` forcing periods of `gear` from the zero state: the Poincaré points and the counters.
+fn strobe_from_rest<S: Stepper>(
+    mut st: S,
+    gear: &BevelGear,
+    periods: usize,
+) -> (Vec<f64>, gearsweep_solver::integrate::Stats) {
+    st.reset(0.0, &[0.0; DIM]);
+    let mut pts = Vec::new();
+    Strobe::for_model(gear, 0.0)
+        .unwrap()
+        .run(&mut st, gear, periods, &mut pts, None);
+    (pts, st.stats())
+}
+
 /// The same for the RK4 and BDF step loops, which have AVX2 + FMA copies so that the model's
 /// `mul_add`s are instructions there too: the polynomial model and the dead zone with events,
 /// from the zero state, Poincaré points and step counters bit for bit.
@@ -196,12 +210,7 @@ fn rk4_and_bdf_wide_and_baseline_copies_agree_bit_for_bit() {
         let run_rk4 = |wide: bool| {
             let mut st = Rk4::new(&Settings::default(), tp / 64.0, DIM, gear.n_events());
             assert_eq!(st.set_wide_kernels(wide), wide);
-            st.reset(0.0, &[0.0; DIM]);
-            let mut pts = Vec::new();
-            Strobe::for_model(&gear, 0.0)
-                .unwrap()
-                .run(&mut st, &gear, 20, &mut pts, None);
-            (pts, st.stats())
+            strobe_from_rest(st, &gear, 20)
         };
         let settings = Settings {
             method: Method::Bdf { max_order: 5 },
@@ -212,12 +221,7 @@ fn rk4_and_bdf_wide_and_baseline_copies_agree_bit_for_bit() {
         let run_bdf = |wide: bool| {
             let mut st = Bdf::new(&settings, DIM, gear.n_events());
             assert_eq!(st.set_wide_kernels(wide), wide);
-            st.reset(0.0, &[0.0; DIM]);
-            let mut pts = Vec::new();
-            Strobe::for_model(&gear, 0.0)
-                .unwrap()
-                .run(&mut st, &gear, 20, &mut pts, None);
-            (pts, st.stats())
+            strobe_from_rest(st, &gear, 20)
         };
         let ((a, sa), (b, sb)) = (run_rk4(true), run_rk4(false));
         assert_eq!(sa, sb, "{preset}: RK4 step counters differ");

@@ -509,7 +509,7 @@ impl Bdf {
             jac_current: false,
             mem: MemBuffer::new(req),
             stats: Stats::default(),
-            wide: super::dop853::wide_kernels_available(),
+            wide: super::wide_kernels_available(),
         }
     }
 
@@ -517,7 +517,7 @@ impl Bdf {
     /// or the baseline x86-64 one; returns whether the AVX2 copy is now in use. Both give the
     /// same numbers bit for bit (as `Dop853::set_wide_kernels`).
     pub fn set_wide_kernels(&mut self, on: bool) -> bool {
-        self.wide = on && super::dop853::wide_kernels_available();
+        self.wide = on && super::wide_kernels_available();
         self.wide
     }
 

@@ -29,7 +29,7 @@ use std::cell::RefCell;
 
 use super::control::pow_pos;
 use super::events::{stage_rhs, EventLocator, StepVerdict};
-use super::{DenseOutput, Settings, Stats, Stepper, StopReason};
+use super::{wide_kernels_available, DenseOutput, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
 
 /// The DOP853 coefficients (facts from Hairer's published `dop853.f`, digits as printed there and
@@ -394,19 +394,6 @@ pub(crate) const RD: [Row<12>; 4] = [row(&D[0]), row(&D[1]), row(&D[2]), row(&D[
 /// whole blocks only: fixed-length straight-line code that the compiler packs into SSE2
 /// arithmetic (two registers per block), with one bounds check per stage and block.
 const BLOCK: usize = 4;
-
-/// Whether this CPU can run the AVX2 + FMA copy of the step loop (checked once per integrator;
-/// the check itself is a cached CPUID read).
-pub(crate) fn wide_kernels_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// `dim` rounded up to a whole number of blocks.
 fn padded(dim: usize) -> usize {

@@ -75,10 +75,7 @@ impl Kernels {
         match self {
             Kernels::Baseline => true,
             #[cfg(target_arch = "x86_64")]
-            Kernels::Avx2 => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
+            Kernels::Avx2 => super::wide_kernels_available(),
             #[cfg(target_arch = "x86_64")]
             Kernels::Avx512 => {
                 Kernels::Avx2.available()

@@ -19,6 +19,20 @@ pub mod events;
 pub mod lanes;
 pub mod rk4;
 
+/// Whether this CPU can run the AVX2 + FMA copies of the step loops (DOP853, RK4, BDF and the
+/// lane batch's AVX2 kernels; checked once per integrator, the check itself a cached CPUID
+/// read). Where it cannot, the baseline copies give the same numbers, each `mul_add` a call.
+pub(crate) fn wide_kernels_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 use crate::model::Model;
 
 /// Which integrator, with its settings.

@@ -11,9 +11,8 @@
 //! - `h` must be finite and positive; otherwise `advance_to` reports
 //!   [`StopReason::StepTooSmall`] without stepping.
 
-use super::dop853::wide_kernels_available;
 use super::events::{stage_rhs, EventLocator, StepVerdict};
-use super::{DenseOutput, Settings, Stats, Stepper, StopReason};
+use super::{wide_kernels_available, DenseOutput, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
 
 /// Relative slack within which the last step towards `t_end` is taken at full length.
