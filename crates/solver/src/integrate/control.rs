@@ -1,6 +1,6 @@
 //! `x^e` for the DOP853 step control, the same bits on every x86-64 and for every lane.
 //!
-//! After each attempted step the controller takes `err^EXPO` and `err_old^BETA`
+//! After each attempted step the controller takes `err^−EXPO` and `err_old^BETA`
 //! ([`super::dop853`]). libm's `pow` was ~7 % of the batched step loop, called per lane and out
 //! of line, and glibc picks an FMA or a non-FMA variant at run time, so its last bit is not
 //! promised to be the same on every machine. This version uses only IEEE additions,
@@ -302,7 +302,7 @@ mod tests {
     }
 
     /// The step control's exponents and a few others, negative and above 1 included.
-    const EXPONENTS: [f64; 7] = [EXPO, BETA, 0.5, 0.125, 2.0, 1.0, -0.7];
+    const EXPONENTS: [f64; 8] = [EXPO, -EXPO, BETA, 0.5, 0.125, 2.0, 1.0, -0.7];
 
     /// Against exactly known values: for e = 2, 1/2, −1 and 1 the true `x^e` is `x·x`, `√x`,
     /// `1/x`, `x`, whose correctly rounded value `t` is an IEEE operation and whose rounding
@@ -429,28 +429,31 @@ mod tests {
         assert!(((LN2_HI + LN2_LO) - std::f64::consts::LN_2).abs() <= f64::EPSILON / 4.0);
     }
 
-    /// Non-decreasing in x for e > 0: on sorted random arguments, and through the places
+    /// Monotone in x (non-decreasing for e > 0, non-increasing for e < 0, as the step control's
+    /// `err^−EXPO`): on sorted random arguments, and through the places
     /// where the method changes branch (m's reduction at √½·2^k, binades, and a change of j in
     /// the exp reduction, where y crosses (j + ½)·ln2), stepping x by enough ulps that the
     /// true value moves by at least 4 ulps, so that any error below 1 ulp keeps the order: a
     /// wrong k, j or missing term shows as a jump.
     #[test]
-    fn monotone_for_positive_exponents() {
+    fn monotone_in_x() {
         let mut rng = SplitMix64::new(11);
-        for &e in EXPONENTS.iter().filter(|&&e| e > 0.0) {
+        for &e in &EXPONENTS {
+            // `sg·x^e` is increasing in x.
+            let sg = e.signum();
             let mut x: Vec<f64> = (0..50_000)
                 .map(|_| log_uniform(&mut rng, 1e-20, 1e3))
                 .collect();
             x.sort_by(f64::total_cmp);
             for w in x.windows(2) {
                 assert!(
-                    pow_pos(w[0], e) <= pow_pos(w[1], e),
+                    sg * pow_pos(w[0], e) <= sg * pow_pos(w[1], e),
                     "{:e}, {:e}, e = {e}",
                     w[0],
                     w[1]
                 );
             }
-            let stride = (8.0 / e).ceil() as u64;
+            let stride = (8.0 / e.abs()).ceil() as u64;
             let mut centres = vec![];
             for k in [-60, -1, 0, 1, 40] {
                 let p2 = 2f64.powi(k);
@@ -463,10 +466,10 @@ mod tests {
             }
             for c in centres {
                 let bits = c.to_bits();
-                let mut prev = 0.0;
+                let mut prev = f64::NEG_INFINITY;
                 for i in 0..200u64 {
                     let xi = f64::from_bits(bits - 100 * stride + i * stride);
-                    let v = pow_pos(xi, e);
+                    let v = sg * pow_pos(xi, e);
                     assert!(
                         v > prev,
                         "around {c:e}, e = {e}: {xi:e} gives {v:e} after {prev:e}"

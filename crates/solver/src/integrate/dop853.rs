@@ -625,16 +625,23 @@ impl<M: Model + ?Sized> StepDense<'_, M> {
 }
 
 /// The step control shared by [`Dop853`] and the lane batch ([`super::lanes`]), so that the two
-/// cannot drift apart: after a rejected step of size `h` with `fac_err = err^EXPO`, the step to
-/// try next (shrink at most threefold, no PI memory update).
+/// cannot drift apart: after a rejected step of size `h` with `inv_fac = err^−EXPO`, the step
+/// to try next (shrink at most threefold, no PI memory update). Hairer's
+/// `h / min(1/FAC_MIN, err^EXPO/SAFETY)` as a product with the power of `−EXPO`: the scalar
+/// step waits for this value, and a multiplication has a third of a division's latency.
 #[inline(always)]
-pub(crate) fn rejected_proposal(h: f64, fac_err: f64) -> f64 {
-    h / (1.0 / FAC_MIN).min(fac_err / SAFETY)
+pub(crate) fn rejected_proposal(h: f64, inv_fac: f64) -> f64 {
+    h * FAC_MIN.max(SAFETY * inv_fac)
 }
 
-/// After an accepted step of size `h` with error `err` (`fac_err = err^EXPO`, `err_old_beta =
+/// After an accepted step of size `h` with error `err` (`inv_fac = err^−EXPO`, `err_old_beta =
 /// err_old^BETA`, both by [`pow_pos`], which the lane batch takes for all lanes at once): the
-/// next proposal and the new PI memory. `landing`: the step was shortened to land on a
+/// next proposal and the new PI memory. The ratio `h_new/h = SAFETY·err^−EXPO·err_old^BETA`
+/// clamped to `[FAC_MIN, FAC_MAX]` (Hairer's `1/fac`), in products for the reason given at
+/// [`rejected_proposal`]: only `inv_fac` comes from this step, so one multiplication, the
+/// clamp and the product with `h` stand between the error and the next step (three divisions
+/// before; the scalar loop ran 4 % faster per point without them).
+/// `landing`: the step was shortened to land on a
 /// requested time (`h < h_prop`); then the next one tries at least the proposal from before,
 /// and the shortened step's (small) error stays out of the PI memory, which keeps that of the
 /// last full step.
@@ -646,7 +653,7 @@ pub(crate) fn rejected_proposal(h: f64, fac_err: f64) -> f64 {
 pub(crate) fn accepted_proposal(
     h: f64,
     err: f64,
-    fac_err: f64,
+    inv_fac: f64,
     h_prop: f64,
     err_old: f64,
     err_old_beta: f64,
@@ -654,11 +661,11 @@ pub(crate) fn accepted_proposal(
     landing: bool,
     h_max: f64,
 ) -> (f64, f64) {
-    let fac = (fac_err / err_old_beta / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+    let ratio = (inv_fac * (SAFETY * err_old_beta)).clamp(FAC_MIN, FAC_MAX);
     if landing {
-        ((h / fac).min(h_max).max(h_prop), err_old)
+        ((h * ratio).min(h_max).max(h_prop), err_old)
     } else {
-        let mut h_next = (h / fac).min(h_max);
+        let mut h_next = (h * ratio).min(h_max);
         if rejected_last {
             h_next = h_next.min(h);
         }
@@ -1022,12 +1029,12 @@ impl Dop853 {
             }
             nonfinite_trials = 0;
             let err = trial.err;
-            let fac_err = pow_pos(err, EXPO);
+            let inv_fac = pow_pos(err, -EXPO);
 
             if err > 1.0 {
                 // Rejected: shrink (at most threefold), no PI memory update.
                 self.stats.rejected += 1;
-                self.h_prop = rejected_proposal(h, fac_err);
+                self.h_prop = rejected_proposal(h, inv_fac);
                 self.rejected_last = true;
                 continue;
             }
@@ -1050,7 +1057,7 @@ impl Dop853 {
                 accepted_proposal(
                     h,
                     err,
-                    fac_err,
+                    inv_fac,
                     self.h_prop,
                     self.err_old,
                     pow_pos(self.err_old, BETA),

@@ -18,7 +18,7 @@
 //! Layout: component-major (structure of arrays) as [`LaneModel`]: the state is `y[i][l]`
 //! (component `i`, lane `l`), the stages `k[s·dim + i][l]`. The stage states
 //! `y + h Σ a_sj k_j` are loops over components × lanes with a per-lane `h[l]` and stage times
-//! `t[l] + c_s h[l]`. The step control's two powers, `err^EXPO` and `err_old^BETA`, are taken
+//! `t[l] + c_s h[l]`. The step control's two powers, `err^−EXPO` and `err_old^BETA`, are taken
 //! for all lanes in one vectorised pass (`control::pow_pos_lanes`, bit for bit the scalar
 //! integrator's `pow_pos`); the rest of it (step choice, clipping, accept/reject, PI memory)
 //! runs per lane, in scalar code, after each vectorised attempt. The FSAL stage is evaluated for
@@ -909,7 +909,7 @@ impl<const L: usize> Dop853Lanes<L> {
                     1.0
                 }
             });
-            let fac_errs = pow_pos_lanes(&err_in, EXPO);
+            let inv_facs = pow_pos_lanes(&err_in, -EXPO);
             let err_olds: [f64; L] = std::array::from_fn(|l| lanes[l].err_old);
             let err_old_betas = pow_pos_lanes(&err_olds, BETA);
             for l in 0..L {
@@ -934,10 +934,10 @@ impl<const L: usize> Dop853Lanes<L> {
                 }
                 c.nonfinite_trials = 0;
                 let err = trials.err[l];
-                let fac_err = fac_errs[l];
+                let inv_fac = inv_facs[l];
                 if err > 1.0 {
                     c.stats.rejected += 1;
-                    c.h_prop = rejected_proposal(hl, fac_err);
+                    c.h_prop = rejected_proposal(hl, inv_fac);
                     c.rejected_last = true;
                     continue;
                 }
@@ -953,7 +953,7 @@ impl<const L: usize> Dop853Lanes<L> {
                 let (h_next, err_old) = accepted_proposal(
                     hl,
                     err,
-                    fac_err,
+                    inv_fac,
                     c.h_prop,
                     c.err_old,
                     err_old_betas[l],

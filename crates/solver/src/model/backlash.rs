@@ -32,11 +32,30 @@ pub fn dead_zone_slope(x: f64, b: f64) -> f64 {
 pub fn odd_poly(a: &[f64; 4], u: f64) -> (f64, f64) {
     let u2 = u * u;
     let p = u * u2.mul_add(u2.mul_add(u2.mul_add(a[3], a[2]), a[1]), a[0]);
-    let dp = u2.mul_add(
-        u2.mul_add((7.0 * a[3]).mul_add(u2, 5.0 * a[2]), 3.0 * a[1]),
+    (p, slope(a, u2))
+}
+
+/// `P'(u) = a1 + 3a3 v + 5a5 v² + 7a7 v³`, `v = u²`, by Horner with fused multiply-adds.
+#[inline(always)]
+fn slope(a: &[f64; 4], v: f64) -> f64 {
+    v.mul_add(
+        v.mul_add((7.0 * a[3]).mul_add(v, 5.0 * a[2]), 3.0 * a[1]),
         a[0],
-    );
-    (p, dp)
+    )
+}
+
+/// The polynomial backlash force `g(x) = b·P(x/b)` and its slope `g'(x) = P'(x/b)`, given
+/// `1/b`, as the models' right-hand sides take it: `g = x·Q(u²)` with `u = x·(1/b)` and
+/// `P(u) = u·Q(u²)`, so `b·u` is not formed (it is `x` up to a rounding), and `Q` in Estrin's
+/// form `(a1 + a3 v) + v²·(a5 + a7 v)`. Why: `g` ends the longest dependency chain of a stage,
+/// and this takes it in 5 dependent operations after `x` instead of 7. Both models (scalar
+/// and batched) call this one function, so their lanes round alike; `P'` is [`odd_poly`]'s.
+#[inline(always)]
+pub fn odd_poly_force(a: &[f64; 4], x: f64, inv_b: f64) -> (f64, f64) {
+    let u = x * inv_b;
+    let v = u * u;
+    let q = (v * v).mul_add(a[3].mul_add(v, a[2]), a[1].mul_add(v, a[0]));
+    (x * q, slope(a, v))
 }
 
 /// A least-squares fit of the unit dead zone by the odd polynomial.
@@ -175,6 +194,45 @@ mod tests {
             let fd = (odd_poly(&a, u + h).0 - odd_poly(&a, u - h).0) / (2.0 * h);
             assert!((odd_poly(&a, u).1 - fd).abs() < 1e-8);
         }
+    }
+
+    /// `odd_poly_force` against the definition `b·P(x/b)` summed term by term with `powi` (a
+    /// naive reference, itself rounded, so the bound is a few ulps of the terms' magnitude), on
+    /// seeded random coefficients, backlashes and displacements; its slope is `odd_poly`'s bit
+    /// for bit.
+    #[test]
+    fn force_form_matches_the_definition() {
+        let mut rng = crate::random::SplitMix64::new(0x6261_636b);
+        let fit = fit_dead_zone(3.0).unwrap().coefficients;
+        for n in 0..20_000 {
+            let a: [f64; 4] = if n % 2 == 0 {
+                fit
+            } else {
+                std::array::from_fn(|_| 2.0 * rng.next_f64() - 1.0)
+            };
+            let b = 0.05 + 2.0 * rng.next_f64();
+            let x = b * (8.0 * rng.next_f64() - 4.0);
+            let inv_b = 1.0 / b;
+            let (g, dg) = odd_poly_force(&a, x, inv_b);
+            let u = x / b;
+            let terms = [
+                a[0] * u,
+                a[1] * u.powi(3),
+                a[2] * u.powi(5),
+                a[3] * u.powi(7),
+            ];
+            let want = b * terms.iter().sum::<f64>();
+            let scale = b * terms.iter().map(|t| t.abs()).sum::<f64>();
+            assert!(
+                (g - want).abs() <= 16.0 * f64::EPSILON * scale,
+                "a = {a:?}, b = {b}, x = {x}: {g} vs {want}"
+            );
+            assert_eq!(dg.to_bits(), odd_poly(&a, x * inv_b).1.to_bits());
+        }
+        // Odd in x, exactly: every operation is odd or even in u.
+        let (g1, _) = odd_poly_force(&fit, 0.37, 1.0 / 0.26);
+        let (g2, _) = odd_poly_force(&fit, -0.37, 1.0 / 0.26);
+        assert_eq!(g1, -g2);
     }
 
     #[test]

@@ -14,7 +14,7 @@
 //! `support_modulation`. The mass matrix is unit lower-triangular, so `x_n''` follows from the
 //! six support accelerations without a solve.
 
-use super::backlash::{dead_zone, dead_zone_slope, odd_poly, PolynomialFit};
+use super::backlash::{dead_zone, dead_zone_slope, odd_poly_force, PolynomialFit};
 use super::params::{Backlash, BevelParams, Coupling, ParamError, HARMONICS};
 use super::trig;
 use super::{MeshInfo, Model};
@@ -46,6 +46,9 @@ pub struct BevelGear {
     pub(super) force_coupling: [f64; 6],
     /// m_i of the mesh equation.
     pub(super) m: [f64; 6],
+    /// Σ m_i·force_coupling_i: how much of the mesh force `k_s·g` reaches the mesh row through
+    /// the support rows (see [`BevelGear::field`]).
+    pub(super) mass_force: f64,
     pub(super) two_zeta_h_c6: f64,
     pub(super) c6: f64,
     pub(super) omega_h: f64,
@@ -90,6 +93,10 @@ impl BevelGear {
             force_coupling[i] = SIGN[i] * kh[i] * e;
         }
         let m = [-c[0], c[1], c[2], c[0], -c[1], -c[2]];
+        let mut mass_force = 0.0;
+        for i in 0..6 {
+            mass_force = m[i].mul_add(force_coupling[i], mass_force);
+        }
         let mut kappa_cs = [(0.0, 0.0); HARMONICS];
         let mut eps_cs = [(0.0, 0.0); HARMONICS];
         let (mut n_kappa, mut n_eps) = (0, 0);
@@ -124,6 +131,7 @@ impl BevelGear {
             damp_coupling,
             force_coupling,
             m,
+            mass_force,
             two_zeta_h_c6: 2.0 * p.zeta_h * c[5],
             c6: c[5],
             omega_h: p.omega_h,
@@ -208,10 +216,7 @@ impl BevelGear {
         let b = self.params.b;
         match &self.poly {
             None => (dead_zone(x, b), dead_zone_slope(x, b)),
-            Some(a) => {
-                let (p, dp) = odd_poly(a, x * self.inv_b);
-                (b * p, dp)
-            }
+            Some(a) => odd_poly_force(a, x, self.inv_b),
         }
     }
 
@@ -235,19 +240,33 @@ impl BevelGear {
         } else {
             1.0
         };
+        // The support rows are q_i'' = a_i − fc_i·k_s·g with a_i free of g, and the mesh row is
+        // x_n'' = f − 2ζ_h c6 x_n' − k c6 g − Σ m_i q_i''. It is evaluated as
+        // (f − 2ζ_h c6 x_n' − Σ m_i a_i) + (k_s Σ m_i fc_i − k c6)·g, the same sum with the g
+        // terms collected: g ends the longest dependency chain of a stage (x_n → the backlash
+        // polynomial), and so it enters x_n'' by one multiply-add instead of through a support
+        // row and a six-term sum. The scalar step loop waits for x_n'' at every stage: 5 %
+        // faster per point at ω_h = 1.5 (`ode_solvers_peer --only gearsweep`, best of 10
+        // alternating rounds). `model::lanes` evaluates it alike.
         let gk = g * ks;
         let mut sum = 0.0;
         for i in 0..6 {
             let acc = -self.two_zeta[i] * y[7 + i];
             let acc = (-self.damp_coupling[i]).mul_add(vn, acc);
             let acc = (-self.k[i]).mul_add(y[i], acc);
-            let acc = (-self.force_coupling[i]).mul_add(gk, acc);
-            dydt[7 + i] = acc;
+            dydt[7 + i] = (-self.force_coupling[i]).mul_add(gk, acc);
             sum = self.m[i].mul_add(acc, sum);
         }
         dydt[..7].copy_from_slice(&y[7..]);
-        let mesh = (-self.two_zeta_h_c6).mul_add(vn, f);
-        dydt[VN] = (-(kt * self.c6)).mul_add(g, mesh) - sum;
+        let rest = (-self.two_zeta_h_c6).mul_add(vn, f) - sum;
+        dydt[VN] = self.mesh_weight(kt, ks).mul_add(g, rest);
+    }
+
+    /// `k_s·Σ m_i fc_i − k(τ)·c6`: the weight of `g` in the mesh row once the support rows' `g`
+    /// terms are collected into it ([`BevelGear::field`]).
+    #[inline(always)]
+    fn mesh_weight(&self, kt: f64, ks: f64) -> f64 {
+        ks.mul_add(self.mass_force, -(kt * self.c6))
     }
 
     /// `g(x)` and `g'(x)` on the branch of the sides a step started on (`sides` as in
@@ -399,9 +418,10 @@ impl Model for BevelGear {
             1.0
         };
 
-        // J·v: ∂(force term)/∂x_n = force_coupling·ks·g', mesh stiffness k(τ)·c6·g'.
+        // J·v: ∂(force term)/∂x_n = force_coupling·ks·g'; in the mesh row, as in `field`, the
+        // x_n terms collected: (k_s Σ m_i fc_i − k(τ)·c6)·g'.
         let gks = gs * ks;
-        let mesh_slope = kt * self.c6 * gs;
+        let mesh_slope = gs * self.mesh_weight(kt, ks);
         for (vj, dvj) in v.chunks_exact(DIM).zip(dv.chunks_exact_mut(DIM)) {
             let vj: &[f64; DIM] = vj.try_into().expect("chunks of DIM");
             let dvj: &mut [f64; DIM] = dvj.try_into().expect("chunks of DIM");
@@ -412,12 +432,11 @@ impl Model for BevelGear {
                 let acc = -self.two_zeta[i] * vj[7 + i];
                 let acc = (-self.damp_coupling[i]).mul_add(v13, acc);
                 let acc = (-self.k[i]).mul_add(vj[i], acc);
-                let acc = (-(self.force_coupling[i] * gks)).mul_add(v6, acc);
-                dvj[7 + i] = acc;
+                dvj[7 + i] = (-(self.force_coupling[i] * gks)).mul_add(v6, acc);
                 sum = self.m[i].mul_add(acc, sum);
             }
             dvj[..7].copy_from_slice(&vj[7..]);
-            dvj[VN] = (-mesh_slope).mul_add(v6, -self.two_zeta_h_c6 * v13) - sum;
+            dvj[VN] = mesh_slope.mul_add(v6, -self.two_zeta_h_c6 * v13 - sum);
         }
         true
     }

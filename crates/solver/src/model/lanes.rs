@@ -49,7 +49,7 @@
 
 use thiserror::Error;
 
-use super::backlash::odd_poly;
+use super::backlash::odd_poly_force;
 use super::bevel::{BevelGear, DIM, VN, XN};
 use super::params::HARMONICS;
 use super::trig::sin_cos_lanes;
@@ -165,6 +165,7 @@ pub struct BevelLanes<const L: usize> {
     k: [[f64; L]; 6],
     damp_coupling: [[f64; L]; 6],
     force_coupling: [[f64; L]; 6],
+    mass_force: [f64; L],
     m: [[f64; L]; 6],
     two_zeta_h_c6: [f64; L],
     c6: [f64; L],
@@ -200,6 +201,7 @@ impl<const L: usize> BevelLanes<L> {
             k: [[0.0; L]; 6],
             damp_coupling: [[0.0; L]; 6],
             force_coupling: [[0.0; L]; 6],
+            mass_force: [0.0; L],
             m: [[0.0; L]; 6],
             two_zeta_h_c6: [0.0; L],
             c6: [0.0; L],
@@ -264,6 +266,7 @@ impl<const L: usize> BevelLanes<L> {
             self.force_coupling[i][lane] = g.force_coupling[i];
             self.m[i][lane] = g.m[i];
         }
+        self.mass_force[lane] = g.mass_force;
         self.two_zeta_h_c6[lane] = g.two_zeta_h_c6;
         self.c6[lane] = g.c6;
         self.omega_h[lane] = g.omega_h;
@@ -348,9 +351,7 @@ impl<const L: usize> BevelLanes<L> {
                 self.poly[2][l],
                 self.poly[3][l],
             ];
-            let (p, dp) = odd_poly(&a, xn[l] * self.inv_b[l]);
-            g[l] = self.b[l] * p;
-            gs[l] = dp;
+            (g[l], gs[l]) = odd_poly_force(&a, xn[l], self.inv_b[l]);
         }
         let ks = if self.shape.support_modulation {
             *kt
@@ -358,6 +359,12 @@ impl<const L: usize> BevelLanes<L> {
             [1.0; L]
         };
         (g, gs, ks)
+    }
+
+    /// `BevelGear::mesh_weight` of every lane.
+    #[inline(always)]
+    fn mesh_weight(&self, kt: &[f64; L], ks: &[f64; L]) -> [f64; L] {
+        std::array::from_fn(|l| ks[l].mul_add(self.mass_force[l], -(kt[l] * self.c6[l])))
     }
 
     /// Eq. (3) for every lane: `BevelGear::field` row by row.
@@ -395,15 +402,15 @@ impl<const L: usize> BevelLanes<L> {
                 let acc = -tz[l] * dq[l];
                 let acc = (-dc[l]).mul_add(vn[l], acc);
                 let acc = (-kk[l]).mul_add(q[l], acc);
-                let acc = (-fc[l]).mul_add(gk[l], acc);
-                out[l] = acc;
+                out[l] = (-fc[l]).mul_add(gk[l], acc);
                 sum[l] = m[l].mul_add(acc, sum[l]);
             }
         }
         dydt[XN] = *vn;
+        let w = self.mesh_weight(kt, ks);
         for l in 0..L {
-            let mesh = (-self.two_zeta_h_c6[l]).mul_add(vn[l], f[l]);
-            dydt[VN][l] = (-(kt[l] * self.c6[l])).mul_add(g[l], mesh) - sum[l];
+            let rest = (-self.two_zeta_h_c6[l]).mul_add(vn[l], f[l]) - sum[l];
+            dydt[VN][l] = w[l].mul_add(g[l], rest);
         }
     }
 
@@ -419,10 +426,10 @@ impl<const L: usize> BevelLanes<L> {
         dv: &mut [[f64; L]; DIM],
     ) {
         let mut gks = [0.0; L];
-        let mut mesh_slope = [0.0; L];
+        let mut mesh_slope = self.mesh_weight(kt, ks);
         for l in 0..L {
             gks[l] = gs[l] * ks[l];
-            mesh_slope[l] = kt[l] * self.c6[l] * gs[l];
+            mesh_slope[l] *= gs[l];
         }
         let (v6, v13) = (&v[XN], &v[VN]);
         let mut sum = [0.0; L];
@@ -441,15 +448,14 @@ impl<const L: usize> BevelLanes<L> {
                 let acc = -tz[l] * dq[l];
                 let acc = (-dc[l]).mul_add(v13[l], acc);
                 let acc = (-kk[l]).mul_add(q[l], acc);
-                let acc = (-(fc[l] * gks[l])).mul_add(v6[l], acc);
-                out[l] = acc;
+                out[l] = (-(fc[l] * gks[l])).mul_add(v6[l], acc);
                 sum[l] = m[l].mul_add(acc, sum[l]);
             }
         }
         dv[XN] = *v13;
         for l in 0..L {
-            let mesh = -self.two_zeta_h_c6[l] * v13[l];
-            dv[VN][l] = (-mesh_slope[l]).mul_add(v6[l], mesh) - sum[l];
+            let rest = -self.two_zeta_h_c6[l] * v13[l] - sum[l];
+            dv[VN][l] = mesh_slope[l].mul_add(v6[l], rest);
         }
     }
 }
