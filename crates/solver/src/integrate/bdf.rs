@@ -1133,30 +1133,14 @@ impl Stepper for Bdf {
         t_end: f64,
         observer: &mut dyn FnMut(&dyn DenseOutput),
     ) -> StopReason {
-        #[cfg(target_arch = "x86_64")]
-        if self.wide {
-            // SAFETY: `wide` is only set when the running CPU reports AVX2 and FMA (`Bdf::new`).
-            return unsafe { self.advance_wide(model, t_end, observer) };
-        }
-        self.advance(model, t_end, observer)
+        self.advance_chosen(model, t_end, observer)
     }
 }
 
-impl Bdf {
-    /// [`Bdf::advance`] compiled for AVX2 + FMA: the same operations, so the same numbers, but
-    /// the model's fused multiply-adds are single instructions instead of calls (a baseline
-    /// x86-64 build has no FMA instruction), as in `Dop853::advance_wide`.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn advance_wide<M: Model + ?Sized>(
-        &mut self,
-        model: &M,
-        t_end: f64,
-        observer: &mut dyn FnMut(&dyn DenseOutput),
-    ) -> StopReason {
-        self.advance(model, t_end, observer)
-    }
+// In the AVX2 + FMA copy the model's fused multiply-adds are instructions, not calls.
+wide_step_loop!(Bdf);
 
+impl Bdf {
     /// The body of [`Stepper::advance_to`], inlined into both compiled copies.
     #[inline(always)]
     fn advance<M: Model + ?Sized>(

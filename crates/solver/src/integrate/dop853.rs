@@ -931,31 +931,14 @@ impl Stepper for Dop853 {
         t_end: f64,
         observer: &mut dyn FnMut(&dyn DenseOutput),
     ) -> StopReason {
-        #[cfg(target_arch = "x86_64")]
-        if self.wide {
-            // SAFETY: `wide` is only set when the running CPU reports AVX2 and FMA
-            // (`Dop853::new`, `Dop853::set_wide_kernels`).
-            return unsafe { self.advance_wide(model, t_end, observer) };
-        }
-        self.advance(model, t_end, observer)
+        self.advance_chosen(model, t_end, observer)
     }
 }
 
-impl Dop853 {
-    /// [`Dop853::advance`] compiled for AVX2 + FMA. The same operations in the same order (Rust
-    /// never contracts `a·b + c` into an FMA), so the same numbers bit for bit; only the packing
-    /// is wider (a block of 4 in one register).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn advance_wide<M: Model + ?Sized>(
-        &mut self,
-        model: &M,
-        t_end: f64,
-        observer: &mut dyn FnMut(&dyn DenseOutput),
-    ) -> StopReason {
-        self.advance(model, t_end, observer)
-    }
+// The AVX2 + FMA copy also packs a block of 4 components into one register.
+wide_step_loop!(Dop853);
 
+impl Dop853 {
     /// The body of [`Stepper::advance_to`], inlined into both the baseline and the AVX2 copy.
     #[inline(always)]
     fn advance<M: Model + ?Sized>(

@@ -12,6 +12,51 @@
 //! ([`DenseOutput`]), which is how time series at fixed sample rates are taken without touching
 //! the step sequence.
 
+/// The two compiled copies of an integrator's step loop and the choice between them, written
+/// once for DOP853, RK4 and BDF. For a type with a `wide: bool` field (set only through
+/// [`wide_kernels_available`]) and an `#[inline(always)] fn advance(&mut self, model, t_end,
+/// observer)`, it defines `advance_wide`, that body compiled with `#[target_feature(enable =
+/// "avx2,fma")]`, and `advance_chosen`, which runs that copy where `wide` is set and the
+/// baseline one elsewhere. A macro rather than a generic function: a target-feature function
+/// must contain the loop itself (inlined into it) for the loop to be compiled with the
+/// features, and it cannot take the loop as a closure and be sure of that. Both copies perform
+/// the same operations in the same order (Rust never contracts `a·b + c`; an explicit
+/// `mul_add` rounds once either way), so they give the same numbers bit for bit.
+macro_rules! wide_step_loop {
+    ($ty:ty) => {
+        impl $ty {
+            /// `advance` compiled for AVX2 + FMA (see `integrate::wide_step_loop`).
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2,fma")]
+            fn advance_wide<M: Model + ?Sized>(
+                &mut self,
+                model: &M,
+                t_end: f64,
+                observer: &mut dyn FnMut(&dyn DenseOutput),
+            ) -> StopReason {
+                self.advance(model, t_end, observer)
+            }
+
+            /// `advance` in the AVX2 + FMA copy where `wide` is set, else the baseline one.
+            #[inline]
+            fn advance_chosen<M: Model + ?Sized>(
+                &mut self,
+                model: &M,
+                t_end: f64,
+                observer: &mut dyn FnMut(&dyn DenseOutput),
+            ) -> StopReason {
+                #[cfg(target_arch = "x86_64")]
+                if self.wide {
+                    // SAFETY: `wide` is only ever set from `wide_kernels_available()`, i.e.
+                    // when the running CPU reports AVX2 and FMA.
+                    return unsafe { self.advance_wide(model, t_end, observer) };
+                }
+                self.advance(model, t_end, observer)
+            }
+        }
+    };
+}
+
 pub mod bdf;
 mod control;
 pub mod dop853;

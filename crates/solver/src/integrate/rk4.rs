@@ -182,30 +182,14 @@ impl Stepper for Rk4 {
         if t_end < self.t || !(self.h.is_finite() && self.h > 0.0) {
             return StopReason::StepTooSmall;
         }
-        #[cfg(target_arch = "x86_64")]
-        if self.wide {
-            // SAFETY: `wide` is only set when the running CPU reports AVX2 and FMA (`Rk4::new`).
-            return unsafe { self.advance_wide(model, t_end, observer) };
-        }
-        self.advance(model, t_end, observer)
+        self.advance_chosen(model, t_end, observer)
     }
 }
 
-impl Rk4 {
-    /// [`Rk4::advance`] compiled for AVX2 + FMA: the same operations, so the same numbers, but
-    /// the model's fused multiply-adds are single instructions instead of calls (as in
-    /// `Dop853::advance_wide`; a baseline build has no FMA instruction).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn advance_wide<M: Model + ?Sized>(
-        &mut self,
-        model: &M,
-        t_end: f64,
-        observer: &mut dyn FnMut(&dyn DenseOutput),
-    ) -> StopReason {
-        self.advance(model, t_end, observer)
-    }
+// In the AVX2 + FMA copy the model's fused multiply-adds are instructions, not calls.
+wide_step_loop!(Rk4);
 
+impl Rk4 {
     /// The step loop of [`Stepper::advance_to`], after its checks.
     #[inline(always)]
     fn advance<M: Model + ?Sized>(
