@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# The two Rust peers of scripts/compare-peers.sh (gearsweep's DOP853 and the `ode_solvers`
+# crate's) at a range of tolerances around the benchmark's, each rtol = atol, side by side in one
+# run. Why: on a periodic orbit each step controller locks into a step pattern that repeats every
+# forcing period, and how many of its steps are rejected per period is a matter of where that
+# pattern falls, which moves by large amounts when the tolerance moves by a few per cent. A
+# ratio measured at one tolerance alone can fall on a lucky or an unlucky pattern of either
+# implementation; the spread over the scan, and its median, are the fair comparison.
+#
+#   scripts/tolerance-scan.sh                      # ω_h = 1.5, tolerances 0.8e-10 … 1.25e-10
+#   scripts/tolerance-scan.sh --omega 1.96 --tols 0.5e-9,1e-9,2e-9
+#
+# Per tolerance: each implementation's accepted and rejected steps, right-hand sides, best time
+# of --repeat runs (alternating, inside the peer binary), the time ratio, and the largest
+# relative deviation of the recorded Poincaré points between the two (reported; the points must
+# agree to --tol wherever the response repeats, and the script exits non-zero if they do not).
+# Not part of CI.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target/peers}"
+export RUSTFLAGS="${PEER_RUSTFLAGS:-${RUSTFLAGS:-}}"
+echo "building the Rust peers (release) ..." >&2
+cargo build --release --quiet --manifest-path scripts/peers/ode_solvers_peer/Cargo.toml
+exec "${PYTHON:-python3}" - "$CARGO_TARGET_DIR/release/ode_solvers_peer" "$@" <<'EOF'
+import argparse, json, statistics, subprocess, sys
+
+ap = argparse.ArgumentParser(prog="tolerance-scan.sh")
+ap.add_argument("peer")
+ap.add_argument("--omega", type=float, default=1.5)
+ap.add_argument("--tols", default="0.8e-10,0.9e-10,0.95e-10,1e-10,1.05e-10,1.1e-10,1.25e-10")
+ap.add_argument("--transient", type=int, default=300)
+ap.add_argument("--record", type=int, default=64)
+ap.add_argument("--repeat", type=int, default=5)
+ap.add_argument("--tol", type=float, default=1e-6, help="agreement threshold (relative)")
+a = ap.parse_args()
+
+def distinct(points, dim, tol):
+    rows = [points[i:i + dim] for i in range(0, len(points), dim)]
+    scale = max(abs(v) for v in points)
+    reps = []
+    for q in rows:
+        if not any(max(abs(x - y) for x, y in zip(q, r)) <= tol * scale for r in reps):
+            reps.append(q)
+    return len(reps), len(rows)
+
+print(f"ω_h = {a.omega}, paper preset from rest, {a.transient} transient + {a.record} recorded "
+      f"periods, best of {a.repeat} alternating runs per implementation")
+print(f"{'tol':>9} | {'gearsweep acc/rej':>18} {'rhs':>7} {'ms':>6} | "
+      f"{'ode_solvers acc/rej':>20} {'rhs':>7} {'ms':>6} | {'ratio':>6} {'max rel dev':>12}")
+ratios, bad = [], False
+for tol in a.tols.split(","):
+    out = subprocess.run(
+        [a.peer, "--omega", str(a.omega), "--transient", str(a.transient), "--record",
+         str(a.record), "--repeat", str(a.repeat), "--rtol", tol, "--atol", tol],
+        check=True, capture_output=True, text=True).stdout
+    runs = {d["impl"]: d for d in map(json.loads, out.splitlines()) if d.get("kind") == "run"}
+    g, o = runs["gearsweep"], runs["ode_solvers"]
+    scale = max(abs(v) for v in g["points"])
+    dev = max(abs(x - y) for x, y in zip(g["points"], o["points"])) / scale
+    n_distinct, n = distinct(g["points"], g["dim"], a.tol)
+    repeats = n_distinct < n
+    if repeats and dev > a.tol:
+        bad = True
+    ratio = o["seconds"] / g["seconds"]
+    ratios.append(ratio)
+    print(f"{float(tol):9.3g} | {g['accepted']:>9}/{g['rejected']:<8} {g['rhs_evals']:>7} "
+          f"{g['seconds'] * 1e3:6.2f} | {o['accepted']:>10}/{o['rejected']:<9} {o['rhs_evals']:>7} "
+          f"{o['seconds'] * 1e3:6.2f} | {ratio:6.2f} {dev:12.2e}"
+          + ("" if repeats else "  (no point repeats: not required to agree)"))
+print(f"ode_solvers ÷ gearsweep over the scan: {min(ratios):.2f}–{max(ratios):.2f}×, "
+      f"median {statistics.median(ratios):.2f}×")
+if bad:
+    print(f"the points differ by more than {a.tol} where the response repeats", file=sys.stderr)
+    sys.exit(1)
+EOF
