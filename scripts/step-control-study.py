@@ -19,8 +19,13 @@ Not part of CI.
 """
 import argparse
 import json
+import os
 import statistics
 import subprocess
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "peers"))
+from sections import deviation, repeats  # noqa: E402
 
 
 def grid(spec):
@@ -39,20 +44,6 @@ def run(binary, omega, tol, a):
         if d.get("kind") == "run":
             return d
     raise RuntimeError(f"{binary}: no run record at omega_h = {omega}, tol = {tol}")
-
-
-def repeats(points, dim, tol=1e-6):
-    rows = [points[i:i + dim] for i in range(0, len(points), dim)]
-    scale = max(abs(v) for v in points)
-    reps = []
-    for q in rows:
-        if not any(max(abs(x - y) for x, y in zip(q, r)) <= tol * scale for r in reps):
-            reps.append(q)
-    return len(reps) < len(rows)
-
-
-def deviation(points, ref):
-    return max(abs(x - y) for x, y in zip(points, ref)) / max(abs(v) for v in ref)
 
 
 def main():

@@ -21,8 +21,10 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target/peers}"
 export RUSTFLAGS="${PEER_RUSTFLAGS:-${RUSTFLAGS:-}}"
 echo "building the Rust peers (release) ..." >&2
 cargo build --release --quiet --manifest-path scripts/peers/ode_solvers_peer/Cargo.toml
+export PYTHONPATH="$PWD/scripts/peers${PYTHONPATH:+:$PYTHONPATH}"
 exec "${PYTHON:-python3}" - "$CARGO_TARGET_DIR/release/ode_solvers_peer" "$@" <<'EOF'
 import argparse, json, statistics, subprocess, sys
+from sections import deviation, repeats
 
 ap = argparse.ArgumentParser(prog="tolerance-scan.sh")
 ap.add_argument("peer")
@@ -33,15 +35,6 @@ ap.add_argument("--record", type=int, default=64)
 ap.add_argument("--repeat", type=int, default=5)
 ap.add_argument("--tol", type=float, default=1e-6, help="agreement threshold (relative)")
 a = ap.parse_args()
-
-def distinct(points, dim, tol):
-    rows = [points[i:i + dim] for i in range(0, len(points), dim)]
-    scale = max(abs(v) for v in points)
-    reps = []
-    for q in rows:
-        if not any(max(abs(x - y) for x, y in zip(q, r)) <= tol * scale for r in reps):
-            reps.append(q)
-    return len(reps), len(rows)
 
 print(f"ω_h = {a.omega}, paper preset from rest, {a.transient} transient + {a.record} recorded "
       f"periods, best of {a.repeat} alternating runs per implementation")
@@ -55,18 +48,16 @@ for tol in a.tols.split(","):
         check=True, capture_output=True, text=True).stdout
     runs = {d["impl"]: d for d in map(json.loads, out.splitlines()) if d.get("kind") == "run"}
     g, o = runs["gearsweep"], runs["ode_solvers"]
-    scale = max(abs(v) for v in g["points"])
-    dev = max(abs(x - y) for x, y in zip(g["points"], o["points"])) / scale
-    n_distinct, n = distinct(g["points"], g["dim"], a.tol)
-    repeats = n_distinct < n
-    if repeats and dev > a.tol:
+    dev = deviation(o["points"], g["points"])
+    repeating = repeats(g["points"], g["dim"], a.tol)
+    if repeating and dev > a.tol:
         bad = True
     ratio = o["seconds"] / g["seconds"]
     ratios.append(ratio)
     print(f"{float(tol):9.3g} | {g['accepted']:>9}/{g['rejected']:<8} {g['rhs_evals']:>7} "
           f"{g['seconds'] * 1e3:6.2f} | {o['accepted']:>10}/{o['rejected']:<9} {o['rhs_evals']:>7} "
           f"{o['seconds'] * 1e3:6.2f} | {ratio:6.2f} {dev:12.2e}"
-          + ("" if repeats else "  (no point repeats: not required to agree)"))
+          + ("" if repeating else "  (no point repeats: not required to agree)"))
 print(f"ode_solvers ÷ gearsweep over the scan: {min(ratios):.2f}–{max(ratios):.2f}×, "
       f"median {statistics.median(ratios):.2f}×")
 if bad:
