@@ -18,32 +18,29 @@ whose reference repeats (a chaotic or quasi-periodic record is not comparable po
 Not part of CI.
 """
 import argparse
-import json
 import os
 import statistics
-import subprocess
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "peers"))
-from sections import deviation, repeats  # noqa: E402
+from sections import deviation, peer_runs, repeats, tolerances  # noqa: E402
 
 
 def grid(spec):
-    lo, hi, step = (float(x) for x in spec.split(":"))
+    try:
+        lo, hi, step = (float(x) for x in spec.split(":"))
+    except ValueError:
+        raise SystemExit(f"--omegas {spec!r}: need lo:hi:step, e.g. 1.2:3.0:0.1")
+    if not (0.0 < lo <= hi and step > 0.0):
+        raise SystemExit(f"--omegas {spec!r}: need 0 < lo <= hi and step > 0")
     n = int(round((hi - lo) / step))
     return [round(lo + i * step, 10) for i in range(n + 1)]
 
 
 def run(binary, omega, tol, a):
-    out = subprocess.run(
-        [binary, "--only", "gearsweep", "--omega", str(omega), "--transient", str(a.transient),
-         "--record", str(a.record), "--repeat", "1", "--rtol", str(tol), "--atol", str(tol)],
-        check=True, capture_output=True, text=True).stdout
-    for line in out.splitlines():
-        d = json.loads(line)
-        if d.get("kind") == "run":
-            return d
-    raise RuntimeError(f"{binary}: no run record at omega_h = {omega}, tol = {tol}")
+    args = ["--only", "gearsweep", "--omega", str(omega), "--transient", str(a.transient),
+            "--record", str(a.record), "--repeat", "1", "--rtol", str(tol), "--atol", str(tol)]
+    return peer_runs(binary, args)["gearsweep"]
 
 
 def main():
@@ -55,8 +52,11 @@ def main():
     ap.add_argument("--record", type=int, default=64)
     a = ap.parse_args()
     builds = [b.split("=", 1) for b in a.builds]
+    for b in builds:
+        if len(b) != 2 or not b[0] or not b[1]:
+            raise SystemExit(f"build {'='.join(b)!r}: need NAME=BINARY")
     omegas = grid(a.omegas)
-    tols = [float(t) for t in a.tols.split(",")]
+    tols = tolerances(a.tols, "--tols")
 
     refs = {}
     for w in omegas:

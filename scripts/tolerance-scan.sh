@@ -23,8 +23,8 @@ echo "building the Rust peers (release) ..." >&2
 cargo build --release --quiet --manifest-path scripts/peers/ode_solvers_peer/Cargo.toml
 export PYTHONPATH="$PWD/scripts/peers${PYTHONPATH:+:$PYTHONPATH}"
 exec "${PYTHON:-python3}" - "$CARGO_TARGET_DIR/release/ode_solvers_peer" "$@" <<'EOF'
-import argparse, json, statistics, subprocess, sys
-from sections import deviation, repeats
+import argparse, statistics, sys
+from sections import deviation, peer_runs, repeats, tolerances
 
 ap = argparse.ArgumentParser(prog="tolerance-scan.sh")
 ap.add_argument("peer")
@@ -35,18 +35,17 @@ ap.add_argument("--record", type=int, default=64)
 ap.add_argument("--repeat", type=int, default=5)
 ap.add_argument("--tol", type=float, default=1e-6, help="agreement threshold (relative)")
 a = ap.parse_args()
+tols = tolerances(a.tols, "--tols")
 
 print(f"ω_h = {a.omega}, paper preset from rest, {a.transient} transient + {a.record} recorded "
       f"periods, best of {a.repeat} alternating runs per implementation")
 print(f"{'tol':>9} | {'gearsweep acc/rej':>18} {'rhs':>7} {'ms':>6} | "
       f"{'ode_solvers acc/rej':>20} {'rhs':>7} {'ms':>6} | {'ratio':>6} {'max rel dev':>12}")
 ratios, bad = [], False
-for tol in a.tols.split(","):
-    out = subprocess.run(
-        [a.peer, "--omega", str(a.omega), "--transient", str(a.transient), "--record",
-         str(a.record), "--repeat", str(a.repeat), "--rtol", tol, "--atol", tol],
-        check=True, capture_output=True, text=True).stdout
-    runs = {d["impl"]: d for d in map(json.loads, out.splitlines()) if d.get("kind") == "run"}
+for tol in tols:
+    runs = peer_runs(a.peer, ["--omega", str(a.omega), "--transient", str(a.transient),
+                              "--record", str(a.record), "--repeat", str(a.repeat),
+                              "--rtol", str(tol), "--atol", str(tol)])
     g, o = runs["gearsweep"], runs["ode_solvers"]
     dev = deviation(o["points"], g["points"])
     repeating = repeats(g["points"], g["dim"], a.tol)
@@ -54,7 +53,7 @@ for tol in a.tols.split(","):
         bad = True
     ratio = o["seconds"] / g["seconds"]
     ratios.append(ratio)
-    print(f"{float(tol):9.3g} | {g['accepted']:>9}/{g['rejected']:<8} {g['rhs_evals']:>7} "
+    print(f"{tol:9.3g} | {g['accepted']:>9}/{g['rejected']:<8} {g['rhs_evals']:>7} "
           f"{g['seconds'] * 1e3:6.2f} | {o['accepted']:>10}/{o['rejected']:<9} {o['rhs_evals']:>7} "
           f"{o['seconds'] * 1e3:6.2f} | {ratio:6.2f} {dev:12.2e}"
           + ("" if repeating else "  (no point repeats: not required to agree)"))

@@ -19,3 +19,36 @@ def deviation(points, ref):
     """Largest |difference| over all points and components, relative to the largest |component|
     of the reference."""
     return max(abs(x - y) for x, y in zip(points, ref)) / max(abs(v) for v in ref)
+
+
+def peer_runs(binary, args):
+    """Run the peer binary with `args`; its run records by implementation name. A binary that
+    is missing or fails ends the script with its message, not a traceback."""
+    import json
+    import subprocess
+
+    try:
+        p = subprocess.run([binary, *args], capture_output=True, text=True)
+    except OSError as e:
+        raise SystemExit(f"{binary}: cannot run it ({e})")
+    if p.returncode != 0:
+        raise SystemExit(f"{binary} {' '.join(args)}: exit {p.returncode}: {p.stderr.strip()}")
+    runs = {}
+    for line in p.stdout.splitlines():
+        d = json.loads(line)
+        if d.get("kind") == "run":
+            runs[d["impl"]] = d
+    if not runs:
+        raise SystemExit(f"{binary} {' '.join(args)}: printed no run record")
+    return runs
+
+
+def tolerances(text, option):
+    """A comma-separated list of positive tolerances; a clear error naming `option` otherwise."""
+    try:
+        tols = [float(t) for t in text.split(",")]
+    except ValueError:
+        raise SystemExit(f"{option} {text!r}: need comma-separated numbers, e.g. 1e-10,1e-9")
+    if not all(0.0 < t < 1.0 for t in tols):
+        raise SystemExit(f"{option} {text!r}: every tolerance must lie in (0, 1)")
+    return tols
