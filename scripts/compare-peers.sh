@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # Side-by-side comparison of gearsweep's integrator with what users run today, on the same model
 # and workload: the `paper` preset from rest, N transient + M recorded forcing periods at each
-# ω_h, stroboscopic points at τ_k = k·T, the same rtol/atol, in
+# ω_h, stroboscopic points at τ_k = k·T, the same rtol/atol (for ode_solvers' 15-component
+# autonomous form scaled by sqrt(14/15), which makes its error norm gearsweep's), in
 #   (a) SciPy's solve_ivp(method="DOP853") with a plain Python right-hand side written from
 #       MODEL.md (scripts/peers/scipy_peer.py),
 #   (b) the `ode_solvers` crate's Dop853 with BevelGear's right-hand side, and
 #   (c) gearsweep's own DOP853 + stroboscopic sampler
 #       (both Rust peers in scripts/peers/ode_solvers_peer, a separate Cargo project).
 # Checks that the recorded Poincaré points agree (relative 1e-6) and prints the time per point of
-# each and its ratio to gearsweep, measured in this one run. Not part of CI.
+# each and its ratio to gearsweep, measured in this one run, and the step counts that show the
+# tolerances equal (gearsweep in one call takes ode_solvers' steps). Not part of CI.
 #
 #   scripts/compare-peers.sh                                   # ω_h = 1.5, 1.96, 2.5; 300 + 64
 #   scripts/compare-peers.sh --omega 1.96 --transient 500 --record 128 --rtol 1e-9 --atol 1e-9

@@ -8,8 +8,11 @@ For each meshing frequency omega_h it runs, side by side in this one invocation:
     /work/shared/reference/MODEL.md (independent of the Rust code; it takes only the parameter
     values and the fitted backlash polynomial from the Rust peer's `model` line);
 on the same workload: the `paper` preset from the zero state, N transient + M recorded forcing
-periods, stroboscopic points at tau_k = k T, the same rtol/atol. It checks that the recorded
-Poincare points agree and prints per-point times and their ratios.
+periods, stroboscopic points at tau_k = k T, the same rtol/atol (the Rust peer scales
+ode_solvers' by sqrt(14/15) on its 15-component autonomous form, so that its error norm is
+gearsweep's; --nominal-tolerance turns that off). It checks that the recorded Poincare points
+agree, prints per-point times and their ratios, and the step counts that show the tolerances
+equal: gearsweep's DOP853 in one call takes ode_solvers' accepted and rejected steps.
 
     python3 scipy_peer.py --peer-bin PATH [--omega 1.5,1.96] [--transient 200] [--record 64]
                           [--rtol 1e-10] [--atol 1e-10] [--repeat 1] [--scipy-repeat 2] [--rhs scalar|numpy]
@@ -135,7 +138,10 @@ def run_rust(args, omega_h):
         "--rtol", repr(args.rtol),
         "--atol", repr(args.atol),
         "--repeat", str(args.repeat),
+        "--free-run",
     ]
+    if args.nominal_tolerance:
+        cmd.append("--nominal-tolerance")
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     model, runs = None, {}
     for line in out.splitlines():
@@ -143,7 +149,8 @@ def run_rust(args, omega_h):
         if obj["kind"] == "model":
             model = obj
         else:
-            obj["points"] = np.array(obj["points"]).reshape(-1, obj["dim"])
+            if obj["points"] is not None:
+                obj["points"] = np.array(obj["points"]).reshape(-1, obj["dim"])
             runs[obj["impl"]] = obj
     return model, runs
 
@@ -176,6 +183,12 @@ def main():
     ap.add_argument("--scipy-repeat", type=int, default=2, help="SciPy runs per point (best is kept)")
     ap.add_argument("--rhs", choices=["scalar", "numpy"], default="scalar")
     ap.add_argument("--tol", type=float, default=1e-6, help="agreement threshold (relative)")
+    ap.add_argument(
+        "--nominal-tolerance",
+        action="store_true",
+        help="ode_solvers at the nominal rtol/atol on its 15-component autonomous form, not at "
+        "the tolerances that match its error norm to gearsweep's",
+    )
     args = ap.parse_args()
     omegas = [float(w) for w in args.omega.split(",")]
 
@@ -213,10 +226,19 @@ def main():
             ns = 1e9 * r["seconds"] / r["rhs_evals"]
             print(
                 f"{w:7.3f}  {name:<12}{1e3 * r['seconds']:10.2f}ms{r['rhs_evals']:11d}{steps:>8}"
-                f"{ns:9.0f}{ratio:13.1f}x{dev:13.2e}"
+                f"{ns:9.0f}{ratio:13.2f}x{dev:13.2e}"
             )
             if name != "gearsweep" and periodic and not dev <= args.tol:
                 failures.append(f"omega_h = {w}: {name} deviates by {dev:.2e} > {args.tol:g}")
+        free, os_run = runs["gearsweep_free"], runs["ode_solvers"]
+        same = (free["accepted"], free["rejected"]) == (os_run["accepted"], os_run["rejected"])
+        print(
+            f"         ode_solvers at rtol, atol x {os_run['tol_factor']:.4f}; "
+            f"accepted/rejected steps: ode_solvers {os_run['accepted']}/{os_run['rejected']}, "
+            f"gearsweep in one call {free['accepted']}/{free['rejected']} "
+            f"({'the same step sequence' if same else 'different step sequences'}), gearsweep "
+            f"landing on every section time {gs['accepted']}/{gs['rejected']}"
+        )
         if periodic:
             print(
                 f"         {n_distinct} distinct points among {args.record} recorded (periodic or "

@@ -13,7 +13,13 @@
 //!   integrates the autonomous form (time appended as a 15th state component, `t' = 1`), the
 //!   standard workaround a user would find; `--raw` runs the crate as-is on the 14-component form
 //!   for the record (slow: seconds per point). It also ends 1e-6 past the last section time, since
-//!   the crate extrapolates its last output when that output falls within 1e-9 of the end,
+//!   the crate extrapolates its last output when that output falls within 1e-9 of the end.
+//!   On that form the tolerances are scaled by `sqrt(14/15)` (`--nominal-tolerance` turns this
+//!   off): DOP853's error norm is the root mean square over the components, the time component's
+//!   error estimate is zero, so over 15 components the same rtol/atol would judge each step by
+//!   `sqrt(14/15)` times gearsweep's norm of the same 14 errors, a tolerance 3.5 % looser. With the
+//!   scaled tolerances both controllers see the same error for the same step and choose the
+//!   same step sequence (`--free-run` shows it),
 //!
 //! timed side by side in this one process (best of `--repeat` runs each, alternating). Prints
 //! one JSON object per line: a `model` line (the parameters and the fitted backlash polynomial the
@@ -23,9 +29,14 @@
 //! ```text
 //! ode_solvers_peer --omega 1.5,1.96 --transient 200 --record 64 --rtol 1e-10 --atol 1e-10
 //!                  [--repeat 3] [--only gearsweep|ode_solvers] [--no-points] [--raw] [--baseline]
+//!                  [--nominal-tolerance] [--free-run]
 //! ```
 //! `--only gearsweep` is also what the instruction counts of `docs/performance.md` run;
 //! `--baseline` makes gearsweep use its baseline x86-64 step loop instead of the AVX2 copy.
+//! `--free-run` adds a `gearsweep_free` line: gearsweep's DOP853 over the whole interval in one
+//! call, without landing on the section times (step counts only, no points; run once, after
+//! the timed runs), the step sequence to hold against `ode_solvers`' (which reads its sections
+//! from the dense output).
 
 use std::fmt::Write as _;
 use std::process::ExitCode;
@@ -116,6 +127,19 @@ struct Args {
     raw: bool,
     /// gearsweep's baseline x86-64 step loop instead of its AVX2 copy.
     baseline: bool,
+    /// ode_solvers' autonomous form at the nominal rtol/atol instead of the matched ones.
+    nominal: bool,
+    /// Also gearsweep over the whole interval in one call (counts only).
+    free_run: bool,
+}
+
+/// The factor on rtol and atol that gives `ode_solvers` on the autonomous form (`DIM + 1`
+/// components) gearsweep's error norm on `DIM`: DOP853 judges a step by
+/// `sqrt(Σ_i (e_i/sc_i)² / n)` (HNW I, eq. (4.11)), and the time component's error estimate is
+/// zero (every estimator's weights sum to zero and `t' = 1`), so the sum is the same 14 terms
+/// and only `n` differs. Scaling every `sc_i` by `sqrt(DIM/(DIM+1))` makes the two norms equal.
+fn matched_tolerance_factor() -> f64 {
+    (DIM as f64 / (DIM + 1) as f64).sqrt()
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -130,13 +154,24 @@ fn parse_args() -> Result<Args, String> {
         points: true,
         raw: false,
         baseline: false,
+        nominal: false,
+        free_run: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
-        if flag == "--no-points" || flag == "--raw" || flag == "--baseline" {
+        let switches = [
+            "--no-points",
+            "--raw",
+            "--baseline",
+            "--nominal-tolerance",
+            "--free-run",
+        ];
+        if switches.contains(&flag.as_str()) {
             a.points &= flag != "--no-points";
             a.raw |= flag == "--raw";
             a.baseline |= flag == "--baseline";
+            a.nominal |= flag == "--nominal-tolerance";
+            a.free_run |= flag == "--free-run";
             continue;
         }
         let val = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
@@ -166,6 +201,8 @@ struct Run {
     rejected: u64,
     rhs_evals: u64,
     points: Vec<f64>,
+    /// The factor applied to rtol and atol (1 but on ode_solvers' autonomous form).
+    tol_factor: f64,
 }
 
 fn run_gearsweep(model: &BevelGear, a: &Args) -> Result<Run, String> {
@@ -194,11 +231,51 @@ fn run_gearsweep(model: &BevelGear, a: &Args) -> Result<Run, String> {
         rejected: s.rejected,
         rhs_evals: s.rhs_evals,
         points,
+        tol_factor: 1.0,
     })
 }
 
-/// The `ode_solvers` run: the autonomous form, or (`raw`) the crate as-is.
+/// gearsweep's DOP853 over the whole interval in one call: no landing on the section times, so
+/// the step sequence is the controller's alone (counts only).
+fn run_gearsweep_free(model: &BevelGear, a: &Args) -> Result<Run, String> {
+    let settings = Settings {
+        rtol: a.rtol,
+        atol: a.atol,
+        ..Settings::default()
+    };
+    let period = model
+        .forcing_period()
+        .ok_or("model has no forcing period")?;
+    let t_end = (a.transient + a.record) as f64 * period;
+    let start = Instant::now();
+    let mut st = GsDop853::new(&settings, DIM, model.n_events());
+    st.set_wide_kernels(!a.baseline);
+    st.reset(0.0, &[0.0; DIM]);
+    let reason = st.advance_to(model, t_end, &mut |_| {});
+    let seconds = start.elapsed().as_secs_f64();
+    if reason != StopReason::Reached {
+        return Err(format!("gearsweep DOP853 (one call) stopped: {reason:?}"));
+    }
+    let s = st.stats();
+    Ok(Run {
+        seconds,
+        accepted: s.accepted,
+        rejected: s.rejected,
+        rhs_evals: s.rhs_evals,
+        points: Vec::new(),
+        tol_factor: 1.0,
+    })
+}
+
+/// The `ode_solvers` run: the autonomous form (at the matched tolerances unless `nominal`), or
+/// (`raw`) the crate as-is.
 fn run_ode_solvers(model: &BevelGear, a: &Args, raw: bool) -> Result<Run, String> {
+    let tol_factor = if raw || a.nominal {
+        1.0
+    } else {
+        matched_tolerance_factor()
+    };
+    let (rtol, atol) = (a.rtol * tol_factor, a.atol * tol_factor);
     let period = model
         .forcing_period()
         .ok_or("model has no forcing period")?;
@@ -217,8 +294,8 @@ fn run_ode_solvers(model: &BevelGear, a: &Args, raw: bool) -> Result<Run, String
                 t_end,
                 period,
                 $y0,
-                a.rtol,
-                a.atol,
+                rtol,
+                atol,
                 0.9,
                 0.04,
                 0.333,
@@ -250,6 +327,7 @@ fn run_ode_solvers(model: &BevelGear, a: &Args, raw: bool) -> Result<Run, String
                 rejected: stats.rejected_steps as u64,
                 rhs_evals: stats.num_eval as u64,
                 points,
+                tol_factor,
             })
         }};
     }
@@ -329,8 +407,13 @@ fn main() -> ExitCode {
             println!("{}", model_line(&model));
             first = false;
         }
-        let mut best: [Option<Run>; 3] = [None, None, None];
-        let names = ["gearsweep", "ode_solvers", "ode_solvers_raw"];
+        let mut best: [Option<Run>; 4] = [None, None, None, None];
+        let names = [
+            "gearsweep",
+            "ode_solvers",
+            "ode_solvers_raw",
+            "gearsweep_free",
+        ];
         for _ in 0..a.repeat {
             // Alternate the two so drift of the shared machine hits both alike.
             for (i, name) in names.iter().enumerate() {
@@ -338,7 +421,9 @@ fn main() -> ExitCode {
                     Some(o) => name.starts_with(o),
                     None => true,
                 };
-                if !wanted || (i == 2 && !a.raw) {
+                // The one-call run is for its step counts, once after the timed runs: inside the
+                // alternation it would warm gearsweep's next run (measured 3-10 % faster).
+                if !wanted || (i == 2 && !a.raw) || i == 3 {
                     continue;
                 }
                 let r = match i {
@@ -358,6 +443,15 @@ fn main() -> ExitCode {
                 }
             }
         }
+        if a.free_run && a.only.as_deref() != Some("ode_solvers") {
+            match run_gearsweep_free(&model, &a) {
+                Ok(r) => best[3] = Some(r),
+                Err(e) => {
+                    eprintln!("ode_solvers_peer: ω_h = {omega}, gearsweep_free: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+        }
         for (name, r) in names.iter().zip(&best) {
             let Some(r) = r else { continue };
             let mut s = String::new();
@@ -365,7 +459,7 @@ fn main() -> ExitCode {
                 s,
                 "{{\"kind\":\"run\",\"impl\":\"{name}\",\"omega_h\":{omega:?},\"transient\":{},\
                  \"record\":{},\"rtol\":{:?},\"atol\":{:?},\"seconds\":{:?},\"accepted\":{},\
-                 \"rejected\":{},\"rhs_evals\":{},\"dim\":{DIM},\"points\":",
+                 \"rejected\":{},\"rhs_evals\":{},\"tol_factor\":{:?},\"dim\":{DIM},\"points\":",
                 a.transient,
                 a.record,
                 a.rtol,
@@ -373,9 +467,10 @@ fn main() -> ExitCode {
                 r.seconds,
                 r.accepted,
                 r.rejected,
-                r.rhs_evals
+                r.rhs_evals,
+                r.tol_factor
             );
-            if a.points {
+            if a.points && !r.points.is_empty() {
                 json_f64s(&mut s, &r.points);
             } else {
                 s.push_str("null");
