@@ -284,10 +284,10 @@ pub(crate) struct DenseWork {
     /// Whether `cont` holds the current step's coefficients.
     pub(crate) ready: bool,
     /// The three extra stages (13, 14, 15), one row of components each.
-    pub(crate) extra: Vec<f64>,
+    pub(crate) extra: super::aligned::LineBuf,
     /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, one row of components each.
-    pub(crate) cont: Vec<f64>,
-    pub(crate) ytmp: Vec<f64>,
+    pub(crate) cont: super::aligned::LineBuf,
+    pub(crate) ytmp: super::aligned::LineBuf,
     /// Right-hand side evaluations spent building, not yet added to the stats.
     pub(crate) evals: u64,
 }
@@ -304,13 +304,13 @@ pub struct Dop853 {
     h_init: f64,
     max_steps: u64,
     t: f64,
-    y: Vec<f64>,
-    y_new: Vec<f64>,
-    ytmp: Vec<f64>,
+    y: super::aligned::LineBuf,
+    y_new: super::aligned::LineBuf,
+    ytmp: super::aligned::LineBuf,
     /// The scaled error terms `e5_i / sc_i` (first `stride`) and `e3_i / sc_i` of the last attempt.
-    err_terms: Vec<f64>,
+    err_terms: super::aligned::LineBuf,
     /// Stages `k_0 … k_12`, `stride` each; `k_0 = f(t, y)` between steps.
-    k: Vec<f64>,
+    k: super::aligned::LineBuf,
     dense: RefCell<DenseWork>,
     events: EventLocator,
     /// The event sides at the start of the current step (frozen for its stages).
@@ -748,16 +748,16 @@ impl Dop853 {
             h_init: settings.h_init,
             max_steps: settings.max_steps,
             t: 0.0,
-            y: vec![0.0; stride],
-            y_new: vec![0.0; stride],
-            ytmp: vec![0.0; stride],
-            err_terms: vec![0.0; 2 * stride],
-            k: vec![0.0; K_MAIN * stride],
+            y: super::aligned::LineBuf::zeroed(stride),
+            y_new: super::aligned::LineBuf::zeroed(stride),
+            ytmp: super::aligned::LineBuf::zeroed(stride),
+            err_terms: super::aligned::LineBuf::zeroed(2 * stride),
+            k: super::aligned::LineBuf::zeroed(K_MAIN * stride),
             dense: RefCell::new(DenseWork {
                 ready: false,
-                extra: vec![0.0; 3 * stride],
-                cont: vec![0.0; 4 * stride],
-                ytmp: vec![0.0; stride],
+                extra: super::aligned::LineBuf::zeroed(3 * stride),
+                cont: super::aligned::LineBuf::zeroed(4 * stride),
+                ytmp: super::aligned::LineBuf::zeroed(stride),
                 evals: 0,
             }),
             events: EventLocator::new(dim, n_events, settings.locate_events),
@@ -813,7 +813,7 @@ impl Dop853 {
         let (f0, f1) = (&f0[..dim], &mut rest[..dim]);
         let (atol, rtol, h_max) = (self.atol, self.rtol, self.h_max);
         let (h, dnf) = initial_trial(&self.y[..dim], f0, atol, rtol, h_max);
-        for ((yt, &yi), &fi) in self.ytmp.iter_mut().zip(&self.y).zip(f0.iter()) {
+        for ((yt, &yi), &fi) in self.ytmp.iter_mut().zip(self.y.iter()).zip(f0.iter()) {
             *yt = yi + h * fi;
         }
         let sides = self.freeze.then_some(&self.sides[..]);
@@ -1145,5 +1145,29 @@ mod tests {
             let s: f64 = row.iter().map(|&(_, d)| d).sum();
             assert!(s.abs() < 1e-10, "{s}");
         }
+    }
+
+    /// Every vector the step loop streams through starts a cache line (`super::aligned`), also
+    /// in a clone: where malloc put them used to decide whether its 32-byte accesses split.
+    #[test]
+    fn step_buffers_start_on_cache_lines() {
+        let st = super::Dop853::new(&super::Settings::default(), 14, 2);
+        let check = |st: &super::Dop853| {
+            let dense = st.dense.borrow();
+            for (name, p) in [
+                ("y", st.y.as_ptr()),
+                ("y_new", st.y_new.as_ptr()),
+                ("ytmp", st.ytmp.as_ptr()),
+                ("err_terms", st.err_terms.as_ptr()),
+                ("k", st.k.as_ptr()),
+                ("dense.extra", dense.extra.as_ptr()),
+                ("dense.cont", dense.cont.as_ptr()),
+                ("dense.ytmp", dense.ytmp.as_ptr()),
+            ] {
+                assert!((p as usize).is_multiple_of(64), "{name}");
+            }
+        };
+        check(&st);
+        check(&st.clone());
     }
 }

@@ -202,11 +202,11 @@ pub struct Dop853Lanes<const L: usize> {
     max_steps: u64,
     lanes: [LaneControl; L],
     /// State `y[i][l]`.
-    y: Vec<[f64; L]>,
-    y_new: Vec<[f64; L]>,
-    ytmp: Vec<[f64; L]>,
+    y: super::aligned::LineRows<L>,
+    y_new: super::aligned::LineRows<L>,
+    ytmp: super::aligned::LineRows<L>,
     /// Stages `k_0 … k_12`, `dim` rows each; `k_0 = f(t, y)` between steps.
-    k: Vec<[f64; L]>,
+    k: super::aligned::LineRows<L>,
     vectors: LaneVectors,
     /// The dense output of the current batch step, built for all lanes at once on the first
     /// evaluation any lane's observer asks for.
@@ -229,10 +229,10 @@ struct DenseLanes<const L: usize> {
     t0: [f64; L],
     h: [f64; L],
     /// Stages 13, 14, 15, `dim` rows each.
-    extra: Vec<[f64; L]>,
+    extra: super::aligned::LineRows<L>,
     /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, `dim` rows each.
-    cont: Vec<[f64; L]>,
-    ytmp: Vec<[f64; L]>,
+    cont: super::aligned::LineRows<L>,
+    ytmp: super::aligned::LineRows<L>,
     /// Evaluations charged and not yet added to the lane's stats.
     evals: u64,
 }
@@ -635,10 +635,10 @@ impl<const L: usize> Dop853Lanes<L> {
             h_init: settings.h_init,
             max_steps: settings.max_steps,
             lanes: [LaneControl::new(dim); L],
-            y: vec![[0.0; L]; dim],
-            y_new: vec![[0.0; L]; dim],
-            ytmp: vec![[0.0; L]; dim],
-            k: vec![[0.0; L]; K_MAIN * dim],
+            y: super::aligned::LineRows::zeroed(dim),
+            y_new: super::aligned::LineRows::zeroed(dim),
+            ytmp: super::aligned::LineRows::zeroed(dim),
+            k: super::aligned::LineRows::zeroed(K_MAIN * dim),
             vectors: LaneVectors {
                 y: vec![0.0; dim],
                 f0: vec![0.0; dim],
@@ -650,9 +650,9 @@ impl<const L: usize> Dop853Lanes<L> {
                 charged: [false; L],
                 t0: [0.0; L],
                 h: [0.0; L],
-                extra: vec![[0.0; L]; 3 * dim],
-                cont: vec![[0.0; L]; 4 * dim],
-                ytmp: vec![[0.0; L]; dim],
+                extra: super::aligned::LineRows::zeroed(3 * dim),
+                cont: super::aligned::LineRows::zeroed(4 * dim),
+                ytmp: super::aligned::LineRows::zeroed(dim),
                 evals: 0,
             }),
             kernels: Kernels::widest(),
@@ -701,7 +701,7 @@ impl<const L: usize> Dop853Lanes<L> {
 
     /// Current state of `lane` into `out` (its first `min(dim, out.len())` components).
     pub fn y_into(&self, lane: usize, out: &mut [f64]) {
-        for (o, row) in out.iter_mut().zip(&self.y) {
+        for (o, row) in out.iter_mut().zip(self.y.iter()) {
             *o = row[lane];
         }
     }
@@ -1053,7 +1053,7 @@ impl<const L: usize> Dop853Lanes<L> {
     fn start_lane<M: LaneModel<L> + ?Sized>(&mut self, model: &M, l: usize) -> bool {
         let dim = self.dim;
         let v = &mut self.vectors;
-        for (yi, row) in v.y.iter_mut().zip(&self.y) {
+        for (yi, row) in v.y.iter_mut().zip(self.y.iter()) {
             *yi = row[l];
         }
         let c = &mut self.lanes[l];
@@ -1075,10 +1075,10 @@ impl<const L: usize> Dop853Lanes<L> {
     fn initial_step<M: LaneModel<L> + ?Sized>(&mut self, model: &M, l: usize) -> f64 {
         let (atol, rtol, h_max) = (self.atol, self.rtol, self.h_max);
         let v = &mut self.vectors;
-        for (yi, row) in v.y.iter_mut().zip(&self.y) {
+        for (yi, row) in v.y.iter_mut().zip(self.y.iter()) {
             *yi = row[l];
         }
-        for (fi, row) in v.f0.iter_mut().zip(&self.k) {
+        for (fi, row) in v.f0.iter_mut().zip(self.k.iter()) {
             *fi = row[l];
         }
         let c = &mut self.lanes[l];
@@ -1339,5 +1339,28 @@ mod tests {
             .map(|l| b.stats(l).accepted + b.stats(l).rejected)
             .sum();
         println!("lane-steps: {steps}");
+    }
+
+    /// Every row buffer of the batch starts a cache line (`super::aligned`), also in a clone:
+    /// with 8 lanes each row is then one line, and no AVX-512 access splits.
+    #[test]
+    fn lane_rows_start_on_cache_lines() {
+        let b = Dop853Lanes::<8>::new(&Settings::default(), 14);
+        let check = |b: &Dop853Lanes<8>| {
+            let dense = b.dense.borrow();
+            for (name, p) in [
+                ("y", b.y.as_ptr()),
+                ("y_new", b.y_new.as_ptr()),
+                ("ytmp", b.ytmp.as_ptr()),
+                ("k", b.k.as_ptr()),
+                ("dense.extra", dense.extra.as_ptr()),
+                ("dense.cont", dense.cont.as_ptr()),
+                ("dense.ytmp", dense.ytmp.as_ptr()),
+            ] {
+                assert!((p as usize).is_multiple_of(64), "{name}");
+            }
+        };
+        check(&b);
+        check(&b.clone());
     }
 }

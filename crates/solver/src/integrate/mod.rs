@@ -57,6 +57,7 @@ macro_rules! wide_step_loop {
     };
 }
 
+pub(crate) mod aligned;
 pub mod bdf;
 mod control;
 pub mod dop853;
