@@ -3,10 +3,10 @@
 //! The step loops read and write their stages in whole vectors: 32 bytes (AVX2) in the scalar
 //! integrator, one 64-byte row of 8 lanes (AVX-512) in the batch. A `Vec<f64>` is only as
 //! aligned as the allocator makes it (16 bytes here), so where a buffer started decided whether
-//! those accesses split across cache lines, and with it the speed of a run: the same binary
-//! varied by a few per cent with the allocation history, and 8-lane rows at a 16-byte offset
-//! split on every access. These buffers over-allocate by 7 elements and start at the first
-//! 64-byte boundary, in safe code; `Clone` aligns the copy anew.
+//! those accesses split across cache lines: 8-lane rows at a 16-byte offset split on every
+//! access (the batch ran 3-4 % slower by the median of 24 rounds, docs/performance.md §3b).
+//! These buffers over-allocate by 7 elements and start at the first 64-byte boundary, in safe
+//! code; `Clone` aligns the copy anew.
 
 use std::ops::{Deref, DerefMut};
 
