@@ -205,23 +205,39 @@ struct Run {
     tol_factor: f64,
 }
 
-fn run_gearsweep(model: &BevelGear, a: &Args) -> Result<Run, String> {
+/// gearsweep's DOP853 from rest over the workload: landing on every section time τ_k through
+/// `Strobe` (the timed run, as the analysis samples), or (`one_call`) over the whole interval in
+/// one call, so the step sequence is the controller's alone (counts only, no points).
+fn run_gearsweep(model: &BevelGear, a: &Args, one_call: bool) -> Result<Run, String> {
     let settings = Settings {
         rtol: a.rtol,
         atol: a.atol,
         ..Settings::default()
     };
+    let period = model
+        .forcing_period()
+        .ok_or("model has no forcing period")?;
     let start = Instant::now();
     let mut st = GsDop853::new(&settings, DIM, model.n_events());
     st.set_wide_kernels(!a.baseline);
     st.reset(0.0, &[0.0; DIM]);
-    let mut strobe = Strobe::for_model(model, 0.0).map_err(|e| e.to_string())?;
-    let mut transient = Vec::with_capacity(a.transient * DIM);
-    let mut points = Vec::with_capacity(a.record * DIM);
-    let s1 = strobe.run(&mut st, model, a.transient, &mut transient, None);
-    let s2 = strobe.run(&mut st, model, a.record, &mut points, None);
+    let mut points = Vec::new();
+    let reasons = if one_call {
+        let t_end = (a.transient + a.record) as f64 * period;
+        let r = st.advance_to(model, t_end, &mut |_| {});
+        [r, r]
+    } else {
+        let mut strobe = Strobe::for_model(model, 0.0).map_err(|e| e.to_string())?;
+        let mut transient = Vec::with_capacity(a.transient * DIM);
+        points.reserve(a.record * DIM);
+        [
+            strobe.run(&mut st, model, a.transient, &mut transient, None),
+            strobe.run(&mut st, model, a.record, &mut points, None),
+        ]
+    };
     let seconds = start.elapsed().as_secs_f64();
-    if s1 != StopReason::Reached || s2 != StopReason::Reached {
+    if reasons.iter().any(|&r| r != StopReason::Reached) {
+        let [s1, s2] = reasons;
         return Err(format!("gearsweep DOP853 stopped: {s1:?} / {s2:?}"));
     }
     let s = st.stats();
@@ -231,38 +247,6 @@ fn run_gearsweep(model: &BevelGear, a: &Args) -> Result<Run, String> {
         rejected: s.rejected,
         rhs_evals: s.rhs_evals,
         points,
-        tol_factor: 1.0,
-    })
-}
-
-/// gearsweep's DOP853 over the whole interval in one call: no landing on the section times, so
-/// the step sequence is the controller's alone (counts only).
-fn run_gearsweep_free(model: &BevelGear, a: &Args) -> Result<Run, String> {
-    let settings = Settings {
-        rtol: a.rtol,
-        atol: a.atol,
-        ..Settings::default()
-    };
-    let period = model
-        .forcing_period()
-        .ok_or("model has no forcing period")?;
-    let t_end = (a.transient + a.record) as f64 * period;
-    let start = Instant::now();
-    let mut st = GsDop853::new(&settings, DIM, model.n_events());
-    st.set_wide_kernels(!a.baseline);
-    st.reset(0.0, &[0.0; DIM]);
-    let reason = st.advance_to(model, t_end, &mut |_| {});
-    let seconds = start.elapsed().as_secs_f64();
-    if reason != StopReason::Reached {
-        return Err(format!("gearsweep DOP853 (one call) stopped: {reason:?}"));
-    }
-    let s = st.stats();
-    Ok(Run {
-        seconds,
-        accepted: s.accepted,
-        rejected: s.rejected,
-        rhs_evals: s.rhs_evals,
-        points: Vec::new(),
         tol_factor: 1.0,
     })
 }
@@ -427,7 +411,7 @@ fn main() -> ExitCode {
                     continue;
                 }
                 let r = match i {
-                    0 => run_gearsweep(&model, &a),
+                    0 => run_gearsweep(&model, &a, false),
                     _ => run_ode_solvers(&model, &a, i == 2),
                 };
                 match r {
@@ -444,7 +428,7 @@ fn main() -> ExitCode {
             }
         }
         if a.free_run && a.only.as_deref() != Some("ode_solvers") {
-            match run_gearsweep_free(&model, &a) {
+            match run_gearsweep(&model, &a, true) {
                 Ok(r) => best[3] = Some(r),
                 Err(e) => {
                     eprintln!("ode_solvers_peer: ω_h = {omega}, gearsweep_free: {e}");
