@@ -62,26 +62,13 @@ impl DerefMut for LineBuf {
 }
 
 /// `rows` zeroed rows of `L` lanes, the first on a cache line (so with `L = 8` every row is
-/// one line).
-#[derive(Debug)]
-pub(crate) struct LineRows<const L: usize> {
-    buf: Box<[f64]>,
-    off: usize,
-}
+/// one line): a [`LineBuf`] of `rows · L` seen as rows.
+#[derive(Debug, Clone)]
+pub(crate) struct LineRows<const L: usize>(LineBuf);
 
 impl<const L: usize> LineRows<L> {
     pub(crate) fn zeroed(rows: usize) -> Self {
-        let buf = vec![0.0; rows * L + SLACK].into_boxed_slice();
-        let off = line_offset(&buf);
-        LineRows { buf, off }
-    }
-}
-
-impl<const L: usize> Clone for LineRows<L> {
-    fn clone(&self) -> Self {
-        let mut c = LineRows::zeroed(self.len());
-        c.copy_from_slice(self);
-        c
+        LineRows(LineBuf::zeroed(rows * L))
     }
 }
 
@@ -89,17 +76,14 @@ impl<const L: usize> Deref for LineRows<L> {
     type Target = [[f64; L]];
     #[inline(always)]
     fn deref(&self) -> &[[f64; L]] {
-        self.buf[self.off..self.off + self.buf.len() - SLACK]
-            .as_chunks::<L>()
-            .0
+        self.0.as_chunks::<L>().0
     }
 }
 
 impl<const L: usize> DerefMut for LineRows<L> {
     #[inline(always)]
     fn deref_mut(&mut self) -> &mut [[f64; L]] {
-        let end = self.off + self.buf.len() - SLACK;
-        self.buf[self.off..end].as_chunks_mut::<L>().0
+        self.0.as_chunks_mut::<L>().0
     }
 }
 

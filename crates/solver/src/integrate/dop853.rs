@@ -27,6 +27,7 @@
 
 use std::cell::RefCell;
 
+use super::aligned::LineBuf;
 use super::control::pow_pos;
 use super::events::{stage_rhs, EventLocator, StepVerdict};
 use super::{wide_kernels_available, DenseOutput, Settings, Stats, Stepper, StopReason};
@@ -284,10 +285,10 @@ pub(crate) struct DenseWork {
     /// Whether `cont` holds the current step's coefficients.
     pub(crate) ready: bool,
     /// The three extra stages (13, 14, 15), one row of components each.
-    pub(crate) extra: super::aligned::LineBuf,
+    pub(crate) extra: LineBuf,
     /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, one row of components each.
-    pub(crate) cont: super::aligned::LineBuf,
-    pub(crate) ytmp: super::aligned::LineBuf,
+    pub(crate) cont: LineBuf,
+    pub(crate) ytmp: LineBuf,
     /// Right-hand side evaluations spent building, not yet added to the stats.
     pub(crate) evals: u64,
 }
@@ -304,13 +305,13 @@ pub struct Dop853 {
     h_init: f64,
     max_steps: u64,
     t: f64,
-    y: super::aligned::LineBuf,
-    y_new: super::aligned::LineBuf,
-    ytmp: super::aligned::LineBuf,
+    y: LineBuf,
+    y_new: LineBuf,
+    ytmp: LineBuf,
     /// The scaled error terms `e5_i / sc_i` (first `stride`) and `e3_i / sc_i` of the last attempt.
-    err_terms: super::aligned::LineBuf,
+    err_terms: LineBuf,
     /// Stages `k_0 … k_12`, `stride` each; `k_0 = f(t, y)` between steps.
-    k: super::aligned::LineBuf,
+    k: LineBuf,
     dense: RefCell<DenseWork>,
     events: EventLocator,
     /// The event sides at the start of the current step (frozen for its stages).
@@ -748,16 +749,16 @@ impl Dop853 {
             h_init: settings.h_init,
             max_steps: settings.max_steps,
             t: 0.0,
-            y: super::aligned::LineBuf::zeroed(stride),
-            y_new: super::aligned::LineBuf::zeroed(stride),
-            ytmp: super::aligned::LineBuf::zeroed(stride),
-            err_terms: super::aligned::LineBuf::zeroed(2 * stride),
-            k: super::aligned::LineBuf::zeroed(K_MAIN * stride),
+            y: LineBuf::zeroed(stride),
+            y_new: LineBuf::zeroed(stride),
+            ytmp: LineBuf::zeroed(stride),
+            err_terms: LineBuf::zeroed(2 * stride),
+            k: LineBuf::zeroed(K_MAIN * stride),
             dense: RefCell::new(DenseWork {
                 ready: false,
-                extra: super::aligned::LineBuf::zeroed(3 * stride),
-                cont: super::aligned::LineBuf::zeroed(4 * stride),
-                ytmp: super::aligned::LineBuf::zeroed(stride),
+                extra: LineBuf::zeroed(3 * stride),
+                cont: LineBuf::zeroed(4 * stride),
+                ytmp: LineBuf::zeroed(stride),
                 evals: 0,
             }),
             events: EventLocator::new(dim, n_events, settings.locate_events),

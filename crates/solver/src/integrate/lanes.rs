@@ -47,6 +47,7 @@
 
 use std::cell::RefCell;
 
+use super::aligned::LineRows;
 use super::control::pow_pos_lanes;
 use super::dop853::tableau::{C, STAGES};
 use super::dop853::{
@@ -202,11 +203,11 @@ pub struct Dop853Lanes<const L: usize> {
     max_steps: u64,
     lanes: [LaneControl; L],
     /// State `y[i][l]`.
-    y: super::aligned::LineRows<L>,
-    y_new: super::aligned::LineRows<L>,
-    ytmp: super::aligned::LineRows<L>,
+    y: LineRows<L>,
+    y_new: LineRows<L>,
+    ytmp: LineRows<L>,
     /// Stages `k_0 … k_12`, `dim` rows each; `k_0 = f(t, y)` between steps.
-    k: super::aligned::LineRows<L>,
+    k: LineRows<L>,
     vectors: LaneVectors,
     /// The dense output of the current batch step, built for all lanes at once on the first
     /// evaluation any lane's observer asks for.
@@ -229,10 +230,10 @@ struct DenseLanes<const L: usize> {
     t0: [f64; L],
     h: [f64; L],
     /// Stages 13, 14, 15, `dim` rows each.
-    extra: super::aligned::LineRows<L>,
+    extra: LineRows<L>,
     /// `h·Σ d_4j k_j … h·Σ d_7j k_j`, `dim` rows each.
-    cont: super::aligned::LineRows<L>,
-    ytmp: super::aligned::LineRows<L>,
+    cont: LineRows<L>,
+    ytmp: LineRows<L>,
     /// Evaluations charged and not yet added to the lane's stats.
     evals: u64,
 }
@@ -635,10 +636,10 @@ impl<const L: usize> Dop853Lanes<L> {
             h_init: settings.h_init,
             max_steps: settings.max_steps,
             lanes: [LaneControl::new(dim); L],
-            y: super::aligned::LineRows::zeroed(dim),
-            y_new: super::aligned::LineRows::zeroed(dim),
-            ytmp: super::aligned::LineRows::zeroed(dim),
-            k: super::aligned::LineRows::zeroed(K_MAIN * dim),
+            y: LineRows::zeroed(dim),
+            y_new: LineRows::zeroed(dim),
+            ytmp: LineRows::zeroed(dim),
+            k: LineRows::zeroed(K_MAIN * dim),
             vectors: LaneVectors {
                 y: vec![0.0; dim],
                 f0: vec![0.0; dim],
@@ -650,9 +651,9 @@ impl<const L: usize> Dop853Lanes<L> {
                 charged: [false; L],
                 t0: [0.0; L],
                 h: [0.0; L],
-                extra: super::aligned::LineRows::zeroed(3 * dim),
-                cont: super::aligned::LineRows::zeroed(4 * dim),
-                ytmp: super::aligned::LineRows::zeroed(dim),
+                extra: LineRows::zeroed(3 * dim),
+                cont: LineRows::zeroed(4 * dim),
+                ytmp: LineRows::zeroed(dim),
                 evals: 0,
             }),
             kernels: Kernels::widest(),
