@@ -19,14 +19,14 @@ equal: gearsweep's DOP853 in one call takes ode_solvers' accepted and rejected s
 """
 
 import argparse
-import json
 import math
-import subprocess
 import sys
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
+
+from sections import deviation, distinct_points, peer_output
 
 
 def make_rhs(p, omega_h, style):
@@ -131,7 +131,6 @@ def run_scipy(p, omega_h, n_tr, n_rec, rtol, atol, style):
 
 def run_rust(args, omega_h):
     cmd = [
-        args.peer_bin,
         "--omega", repr(omega_h),
         "--transient", str(args.transient),
         "--record", str(args.record),
@@ -142,33 +141,15 @@ def run_rust(args, omega_h):
     ]
     if args.nominal_tolerance:
         cmd.append("--nominal-tolerance")
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    model, runs = None, {}
-    for line in out.splitlines():
-        obj = json.loads(line)
-        if obj["kind"] == "model":
-            model = obj
-        else:
-            if obj["points"] is not None:
-                obj["points"] = np.array(obj["points"]).reshape(-1, obj["dim"])
-            runs[obj["impl"]] = obj
+    model, runs = peer_output(args.peer_bin, cmd)
+    if model is None:
+        raise SystemExit(f"{args.peer_bin}: printed no model record")
     return model, runs
 
 
-def deviation(pts, ref):
-    """Largest |difference| over all recorded points and components, relative to the largest
-    |component| of the reference points."""
-    return float(np.max(np.abs(pts - ref)) / np.max(np.abs(ref)))
-
-
-def distinct_points(ref, tol=1e-6):
-    """How many distinct Poincare points the reference shows (a period-p orbit shows p)."""
-    scale = np.max(np.abs(ref))
-    reps = []
-    for q in ref:
-        if not any(np.max(np.abs(q - r)) <= tol * scale for r in reps):
-            reps.append(q)
-    return len(reps)
+def flat(points):
+    """A run's points as the flat list of components `sections` works on."""
+    return np.asarray(points, dtype=float).ravel().tolist()
 
 
 def main():
@@ -215,12 +196,12 @@ def main():
         for name, r in again.items():
             runs[name]["seconds"] = min(runs[name]["seconds"], r["seconds"])
         gs = runs["gearsweep"]
-        ref = gs["points"]
-        n_distinct = distinct_points(ref)
+        ref = flat(gs["points"])
+        n_distinct = distinct_points(ref, gs["dim"])
         periodic = n_distinct < args.record
         for name in ("gearsweep", "ode_solvers", "scipy"):
             r = runs[name]
-            dev = deviation(r["points"], ref) if name != "gearsweep" else 0.0
+            dev = deviation(flat(r["points"]), ref) if name != "gearsweep" else 0.0
             ratio = r["seconds"] / gs["seconds"]
             steps = "-" if r["accepted"] is None else str(r["accepted"])
             ns = 1e9 * r["seconds"] / r["rhs_evals"]

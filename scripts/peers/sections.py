@@ -1,18 +1,24 @@
 """Helpers shared by the comparison scripts (scripts/tolerance-scan.sh,
-scripts/step-control-study.py) for the Poincare points the peer binary prints: flat lists of
+scripts/step-control-study.py, scripts/peers/scipy_peer.py) for the Poincare points the peer binary prints: flat lists of
 `dim` components per point."""
 
 
-def repeats(points, dim, tol=1e-6):
-    """Whether some recorded point recurs (to `tol` relative to the largest component): a
-    periodic or settling response, whose points two integrations must reproduce alike."""
+def distinct_points(points, dim, tol=1e-6):
+    """How many distinct points (to `tol` relative to the largest component) the flat list of
+    `dim`-component points holds: a period-p orbit shows p."""
     rows = [points[i:i + dim] for i in range(0, len(points), dim)]
     scale = max(abs(v) for v in points)
     reps = []
     for q in rows:
         if not any(max(abs(x - y) for x, y in zip(q, r)) <= tol * scale for r in reps):
             reps.append(q)
-    return len(reps) < len(rows)
+    return len(reps)
+
+
+def repeats(points, dim, tol=1e-6):
+    """Whether some recorded point recurs (to `tol` relative to the largest component): a
+    periodic or settling response, whose points two integrations must reproduce alike."""
+    return distinct_points(points, dim, tol) < len(points) // dim
 
 
 def deviation(points, ref):
@@ -24,6 +30,12 @@ def deviation(points, ref):
 def peer_runs(binary, args):
     """Run the peer binary with `args`; its run records by implementation name. A binary that
     is missing or fails ends the script with its message, not a traceback."""
+    return peer_output(binary, args)[1]
+
+
+def peer_output(binary, args):
+    """Run the peer binary with `args`: its `model` record (None if it printed none) and its
+    run records by implementation name, with the same error handling as `peer_runs`."""
     import json
     import subprocess
 
@@ -33,14 +45,16 @@ def peer_runs(binary, args):
         raise SystemExit(f"{binary}: cannot run it ({e})")
     if p.returncode != 0:
         raise SystemExit(f"{binary} {' '.join(args)}: exit {p.returncode}: {p.stderr.strip()}")
-    runs = {}
+    model, runs = None, {}
     for line in p.stdout.splitlines():
         d = json.loads(line)
         if d.get("kind") == "run":
             runs[d["impl"]] = d
+        elif d.get("kind") == "model":
+            model = d
     if not runs:
         raise SystemExit(f"{binary} {' '.join(args)}: printed no run record")
-    return runs
+    return model, runs
 
 
 def tolerances(text, option):
