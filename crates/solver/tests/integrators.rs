@@ -14,9 +14,7 @@ use gearsweep_solver::integrate::{DenseOutput, Method, Settings, Stepper, StopRe
 use gearsweep_solver::model::Model;
 use gearsweep_solver::section::{Strobe, TimeSeries};
 
-#[path = "support/counting_alloc.rs"]
-mod counting_alloc;
-use counting_alloc::allocations;
+use crate::counting_alloc::allocations;
 
 // ---------------------------------------------------------------------------------------------
 // Test models.

@@ -18,9 +18,7 @@ use gearsweep_solver::integrate::lanes::{Dop853Lanes, Kernels, LaneSnapshot};
 use gearsweep_solver::integrate::{DenseOutput, Settings, Stats, Stepper, StopReason};
 use gearsweep_solver::model::{LaneModel, Model};
 
-#[path = "support/counting_alloc.rs"]
-mod counting_alloc;
-use counting_alloc::allocations;
+use crate::counting_alloc::allocations;
 
 // ---------------------------------------------------------------------------------------------
 // Test models: each a scalar `Model` with its own parameters, and `Lanes<P, L>` holding one per

@@ -79,7 +79,8 @@ fn spawn_child_with(out: &Path, lanes: bool) -> Child {
     }
     c.args([
         "--exact",
-        "child_process_body",
+        // Its name in the package's one test binary, where this file is the module `kill`.
+        "kill::child_process_body",
         "--nocapture",
         "--test-threads",
         "1",

@@ -1,7 +1,6 @@
 //! An allocation counter for the "the step loop allocates nothing" tests, per thread so that
-//! parallel tests do not disturb each other. Included by the test files that need it
-//! (`#[path = "support/counting_alloc.rs"] mod counting_alloc;`), which makes it their global
-//! allocator.
+//! parallel tests do not disturb each other. A module of the package's test binary
+//! (`tests/tests.rs`), whose global allocator it is.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
