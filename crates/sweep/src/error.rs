@@ -52,11 +52,11 @@ pub enum SweepError {
     Arrow {
         path: PathBuf,
         #[source]
-        source: arrow::error::ArrowError,
+        source: crate::arrow::error::ArrowError,
     },
 
     #[error("encoding rows: {0}")]
-    Encode(#[from] arrow::error::ArrowError),
+    Encode(#[from] crate::arrow::error::ArrowError),
 
     #[error("thread pool: {0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),

@@ -896,7 +896,7 @@ pub fn merge(dir: &Path) -> Result<RunSummary, SweepError> {
 }
 
 /// The axis columns of a regimes schema: those between `point` and `branch`.
-fn axis_names_of(schema: &arrow::datatypes::Schema) -> Vec<String> {
+fn axis_names_of(schema: &crate::arrow::datatypes::Schema) -> Vec<String> {
     schema
         .fields()
         .iter()
@@ -943,9 +943,9 @@ mod tests {
     //! solver whose answers are exact functions of the parameters and the start state, so
     //! every expectation below is computed independently of the engine.
     use super::*;
+    use crate::arrow::array::{Float64Array, StringArray, UInt32Array};
+    use crate::arrow::record_batch::RecordBatch;
     use crate::plan::Plan;
-    use arrow::array::{Float64Array, StringArray, UInt32Array};
-    use arrow::record_batch::RecordBatch;
     use gearsweep_solver::integrate::Stats;
 
     /// Regime from ω_h, final state = y0/2 + ω_h, two Poincaré rows from y0; panics at ω_h = 2.0

@@ -52,8 +52,31 @@ pub use plan::{validate, Plan, SpecSource, DEFAULT_SPEC};
 pub use summary::RunSummary;
 
 // Readers for the output files, for users and tests of this crate's dependents.
-pub use arrow;
 pub use parquet;
+
+/// The Arrow types of the output files, under the paths of the `arrow` crate: the engine
+/// depends on its pieces (`arrow-array`, `arrow-schema`, `arrow-select`), not on the whole of it.
+pub mod arrow {
+    /// Arrays, their builders and downcasts.
+    pub mod array {
+        pub use arrow_array::builder::*;
+        pub use arrow_array::cast::*;
+        pub use arrow_array::*;
+    }
+    /// Record batches.
+    pub mod record_batch {
+        pub use arrow_array::{RecordBatch, RecordBatchOptions, RecordBatchReader};
+    }
+    pub use arrow_schema as datatypes;
+    /// Arrow's error type.
+    pub mod error {
+        pub use arrow_schema::ArrowError;
+    }
+    /// Concatenation of record batches.
+    pub mod compute {
+        pub use arrow_select::concat::concat_batches;
+    }
+}
 pub mod check;
 pub mod pictures;
 pub mod zones;

@@ -39,11 +39,11 @@ use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{
+use crate::arrow::array::{
     ArrayRef, BooleanBuilder, Float64Builder, StringBuilder, UInt32Builder, UInt64Builder,
 };
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
-use arrow::record_batch::RecordBatch;
+use crate::arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use crate::arrow::record_batch::RecordBatch;
 use gearsweep_solver::report::{PointReport, Regime};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
@@ -650,9 +650,11 @@ impl OpenedFile {
         while let Some(b) = self.next_batch()? {
             batches.push(b);
         }
-        arrow::compute::concat_batches(&self.schema, &batches).map_err(|e| SweepError::Arrow {
-            path: self.path.clone(),
-            source: e,
+        crate::arrow::compute::concat_batches(&self.schema, &batches).map_err(|e| {
+            SweepError::Arrow {
+                path: self.path.clone(),
+                source: e,
+            }
         })
     }
 

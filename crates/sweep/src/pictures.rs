@@ -21,8 +21,8 @@ use std::collections::HashMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 
-use arrow::array::{Array, Float64Array, StringArray, UInt32Array};
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::{Array, Float64Array, StringArray, UInt32Array};
+use crate::arrow::record_batch::RecordBatch;
 use gearsweep_solver::report::{ContactLabel, Regime};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ProjectionMask;

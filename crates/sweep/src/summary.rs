@@ -10,8 +10,8 @@ use std::fmt;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use arrow::array::{Array, Float64Array, StringArray, UInt32Array};
-use arrow::record_batch::RecordBatch;
+use crate::arrow::array::{Array, Float64Array, StringArray, UInt32Array};
+use crate::arrow::record_batch::RecordBatch;
 
 use crate::progress::format_duration;
 

@@ -20,12 +20,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow::array::{
+use crate::arrow::array::{
     Array, ArrayRef, Float64Array, Float64Builder, StringArray, StringBuilder, UInt32Array,
     UInt64Builder,
 };
-use arrow::datatypes::{DataType, Field, Schema};
-use arrow::record_batch::RecordBatch;
+use crate::arrow::datatypes::{DataType, Field, Schema};
+use crate::arrow::record_batch::RecordBatch;
 use gearsweep_solver::model::physical::SpeedScale;
 
 use crate::error::SweepError;
