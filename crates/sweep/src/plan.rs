@@ -761,12 +761,15 @@ impl Plan {
                 };
                 let (start, stop, n) = *s.get_ref();
                 if !(1..=MAX_AXIS_VALUES).contains(&n) {
+                    let what = if n < 1 {
+                        "empty range"
+                    } else {
+                        "too many values"
+                    };
                     return Err(cx.err(
                         Some(s.span()),
                         &field,
-                        format!(
-                            "empty range: n = {n}; n must be an integer in 1..={MAX_AXIS_VALUES}"
-                        ),
+                        format!("{what}: n = {n}; n must be an integer in 1..={MAX_AXIS_VALUES}"),
                     ));
                 }
                 if !(start.is_finite() && stop.is_finite()) {

@@ -163,6 +163,12 @@ fn bad_specs_name_the_field_and_line() {
             Some(3),
         ),
         (
+            "[[axis]]\nname = \"omega_h\"\nlinspace = [1.5, 2.5, 100000000000]\n".into(),
+            "axis[0].linspace",
+            &["too many values", "n = 100000000000", "1..=10000000"],
+            Some(3),
+        ),
+        (
             "[[axis]]\nname = \"omega_h\"\nvalues = []\n".into(),
             "axis[0].values",
             &["empty range"],
