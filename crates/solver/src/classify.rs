@@ -201,6 +201,7 @@ pub(crate) fn check_stretch(
     let outside = |v: &f64| v.is_nan() || v.abs() > bound;
     if reason != StopReason::Reached {
         if let Some(v) = state.iter().find(|v| outside(v)) {
+            let v = v.abs();
             return Err(Failure::Unbounded(format!(
                 "|y| reached {v:.3e} > bound {bound:.3e} near τ = {t:.6e} ({reason:?})"
             )));
@@ -220,6 +221,7 @@ pub(crate) fn check_stretch(
         }
     }
     if let Some(v) = points.iter().find(|v| outside(v)) {
+        let v = v.abs();
         return Err(Failure::Unbounded(format!(
             "|y| reached {v:.3e} > bound {bound:.3e} by τ = {t:.6e}"
         )));

@@ -244,6 +244,28 @@ fn growing_responses_are_unbounded() {
     }
     let r = analyzer_for(&BlowUp, &AnalysisSettings::default()).analyze(&BlowUp, &[1.0]);
     assert_eq!(r.regime, Regime::Unbounded, "{:?}", r.note);
+
+    // Blowing up towards −∞ (x' = −x² from x = −1, x = −1/(1 − τ)): the note states a
+    // modulus, which is positive.
+    struct BlowDown;
+    impl Model for BlowDown {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dydt: &mut [f64]) {
+            dydt[0] = -y[0] * y[0];
+        }
+        fn jacobian(&self, _t: f64, y: &[f64], jac: &mut [f64]) -> bool {
+            jac[0] = -2.0 * y[0];
+            true
+        }
+    }
+    let r = analyzer_for(&BlowDown, &AnalysisSettings::default()).analyze(&BlowDown, &[-1.0]);
+    assert_eq!(r.regime, Regime::Unbounded, "{:?}", r.note);
+    let note = r.note.expect("an unbounded point says why");
+    let rest = note.split("|y| reached ").nth(1).expect(&note);
+    let v: f64 = rest.split_whitespace().next().unwrap().parse().unwrap();
+    assert!(v > 1e5, "a modulus, positive and past the bound: {note}");
 }
 
 /// A slowly decaying forced oscillator with too short a transient budget is unconverged, and
