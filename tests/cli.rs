@@ -185,3 +185,24 @@ fn run_lanes_modes_write_the_same_files() {
     assert!(files.windows(2).all(|w| w[0] == w[1]));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An output folder that cannot be created is one clear error naming it, its cause said once.
+#[test]
+fn unwritable_out_is_named_once() {
+    let dir = std::env::temp_dir().join(format!("gearsweep-cli-out-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // A regular file where a folder is needed: no user, not even root, can create `file/out`.
+    let file = dir.join("file");
+    std::fs::write(&file, "").unwrap();
+    let out = file.join("out");
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/smoke.toml");
+    let (code, _, err) = gearsweep(&["run", spec, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(out.to_str().unwrap()),
+        "names the folder: {err}"
+    );
+    assert_eq!(err.matches("os error").count(), 1, "cause said once: {err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
