@@ -8,7 +8,14 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Nonlinear dynamics of geared drivetrains: regime maps, bifurcation diagrams, Parquet output.
 #[derive(Debug, Parser)]
-#[command(name = "gearsweep", version, about)]
+#[command(
+    name = "gearsweep",
+    version,
+    about,
+    after_help = "Examples: the paper's sweep into ./gearsweep-out/paper/, then one point of it\n  \
+                  gearsweep run\n  \
+                  gearsweep point --omega 1.96"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -17,24 +24,35 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run a sweep spec (default: the embedded paper sweep) into Parquet files and pictures.
+    #[command(after_help = "Example: a 2-D regime map on 2 threads, into map/\n  \
+                            gearsweep run sweeps/map-omega-b.toml --out map --threads 2")]
     Run(RunArgs),
     /// Check a sweep spec without running it.
+    #[command(after_help = "Example:\n  gearsweep validate sweeps/wide.toml")]
     Validate {
         /// The TOML spec.
         spec: PathBuf,
     },
     /// Merge the shard files of a sharded run folder into the final files.
+    #[command(
+        after_help = "Example: after `gearsweep run SPEC --shard K/4 --out map` for K = 1..4\n  \
+                            gearsweep merge map"
+    )]
     Merge {
         /// The run folder (holding `regimes/part-*.parquet` and `poincare/part-*.parquet`).
         dir: PathBuf,
     },
     /// Speed ranges to avoid in a finished run: not period-1, or teeth separating. Writes
     /// `zones.csv` and `zones.parquet` into the run folder.
+    #[command(
+        after_help = "Example: after `gearsweep run`\n  gearsweep zones gearsweep-out/paper"
+    )]
     Zones {
         /// The run folder (holding `regimes.parquet`).
         dir: PathBuf,
     },
     /// Run a regression spec's operating points and fail (exit 1) when a label changed.
+    #[command(after_help = "Example:\n  gearsweep check sweeps/regression-paper.toml")]
     Check {
         /// The regression spec (e.g. `sweeps/regression-paper.toml`).
         spec: PathBuf,
@@ -43,8 +61,13 @@ pub enum Command {
         threads: Option<usize>,
     },
     /// Simulate and classify one operating point.
+    #[command(
+        after_help = "Example: the period-8 point of the paper, with its figure\n  \
+                            gearsweep point --omega 1.96 --plot fig.png"
+    )]
     Point(PointArgs),
     /// List the model presets with every value.
+    #[command(after_help = "Example:\n  gearsweep presets")]
     Presets,
 }
 
@@ -164,5 +187,105 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Check { spec, threads } => crate::sweep::check(&spec, threads),
         Command::Point(a) => crate::point::run(&a),
         Command::Presets => crate::point::presets(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// The `gearsweep` command lines of a text: lines of its fenced code blocks that start with
+    /// `gearsweep ` or `cargo run --release -- `, as argument vectors (a trailing `# comment` or
+    /// `|| …` dropped).
+    fn command_lines(text: &str) -> Vec<Vec<String>> {
+        let mut fenced = false;
+        let mut lines = Vec::new();
+        for line in text.lines() {
+            let t = line.trim();
+            if t.starts_with("```") {
+                fenced = !fenced;
+                continue;
+            }
+            if fenced {
+                lines.extend(command_line(t));
+            }
+        }
+        lines
+    }
+
+    fn command_line(line: &str) -> Option<Vec<String>> {
+        let rest = line
+            .strip_prefix("cargo run --release -- ")
+            .or_else(|| line.strip_prefix("gearsweep "))?;
+        let rest = rest.split(" #").next().unwrap_or(rest);
+        let rest = rest.split(" ||").next().unwrap_or(rest);
+        let mut args = vec!["gearsweep".to_string()];
+        args.extend(rest.split_whitespace().map(str::to_string));
+        Some(args)
+    }
+
+    #[test]
+    fn the_command_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    /// Every command line the README shows parses with this parser, and every subcommand is
+    /// shown there at least once.
+    #[test]
+    fn every_command_in_the_readme_parses() {
+        let readme = include_str!("../README.md");
+        let lines = command_lines(readme);
+        assert!(
+            lines.len() >= 10,
+            "found only {} command lines",
+            lines.len()
+        );
+        for args in &lines {
+            if let Err(e) = Cli::try_parse_from(args) {
+                panic!("README: `{}` does not parse:\n{e}", args.join(" "));
+            }
+        }
+        for sub in Cli::command().get_subcommands() {
+            let name = sub.get_name();
+            if name == "help" {
+                continue;
+            }
+            assert!(
+                lines.iter().any(|a| a[1] == name),
+                "README shows no `gearsweep {name}` command line"
+            );
+        }
+    }
+
+    /// `gearsweep --help` and each subcommand's `--help` end with an example of that command,
+    /// and the example parses.
+    #[test]
+    fn every_help_text_has_an_example_that_parses() {
+        let cli = Cli::command();
+        let mut commands: Vec<(String, &clap::Command)> = vec![("gearsweep".into(), &cli)];
+        for sub in cli.get_subcommands().filter(|s| s.get_name() != "help") {
+            commands.push((sub.get_name().to_string(), sub));
+        }
+        for (name, cmd) in commands {
+            let help = cmd
+                .get_after_help()
+                .map(|h| h.to_string())
+                .unwrap_or_default();
+            let examples: Vec<Vec<String>> = help
+                .lines()
+                .filter_map(|l| command_line(l.trim()))
+                .collect();
+            let own = |a: &Vec<String>| name == "gearsweep" || a[1] == name;
+            assert!(
+                examples.iter().any(own),
+                "`{name} --help` has no example of itself: {help:?}"
+            );
+            for args in &examples {
+                if let Err(e) = Cli::try_parse_from(args) {
+                    panic!("`{name} --help`: `{}` does not parse:\n{e}", args.join(" "));
+                }
+            }
+        }
     }
 }
