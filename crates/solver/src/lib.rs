@@ -36,6 +36,7 @@ pub mod contact;
 pub mod integrate;
 pub mod lyapunov;
 pub mod model;
+pub mod orbit;
 pub mod period;
 pub mod random;
 pub mod report;

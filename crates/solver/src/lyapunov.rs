@@ -103,8 +103,9 @@ impl Default for LyapunovSettings {
     }
 }
 
-/// The state and `k` tangent vectors as one system of dimension `n(1 + k)`.
-struct Variational<'a, M: ?Sized> {
+/// The state and `k` tangent vectors as one system of dimension `n(1 + k)` (the state, then
+/// each tangent vector's `n` components in turn).
+pub(crate) struct Variational<'a, M: ?Sized> {
     model: &'a M,
     n: usize,
     k: usize,
@@ -125,7 +126,11 @@ fn with_stack_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
     }
 }
 
-impl<M: Model + ?Sized> Variational<'_, M> {
+impl<'a, M: Model + ?Sized> Variational<'a, M> {
+    pub(crate) fn new(model: &'a M, n: usize, k: usize) -> Self {
+        Variational { model, n, k }
+    }
+
     /// `f` and `J·v_j`: the model's fused evaluation when it has one, else `f` and the dense
     /// Jacobian times each vector. `sides` empty: not frozen. Always inlined, like the model's
     /// own evaluations, so that DOP853's AVX2 step loop compiles the tangent dynamics too.

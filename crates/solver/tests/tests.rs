@@ -14,4 +14,5 @@ mod integrators;
 mod lanes_integrator;
 mod linear_limit;
 mod lyapunov_bdf;
+mod orbit;
 mod physical;

@@ -1,0 +1,653 @@
+//! Periodic orbits of periodically forced models: shooting, the monodromy matrix and its Floquet
+//! multipliers.
+//!
+//! A period-`p` orbit is a zero of `P^p(y) − y`, where `P` is the stroboscopic map over one
+//! forcing period `T` ([`Model::forcing_period`]). [`Shooting::refine`] finds it by Newton's
+//! method on `p` segments of one period each (multiple shooting: unknowns `y_0 … y_{p−1}`,
+//! equations `P(y_k) − y_{k+1 mod p} = 0`), so that an unstable orbit or a long period does not
+//! make one segment's Jacobian overflow. Each segment's Jacobian `DP(y_k)` comes from the
+//! variational equation, integrated with the state (all `dim` tangent directions), with the
+//! model's switching events located as in every other integration. The monodromy matrix of the
+//! orbit is `DP(y_{p−1}) ⋯ DP(y_0)`; its eigenvalues are the Floquet multipliers.
+//!
+//! No saltation matrix is applied at the events: the gear models' mesh force is continuous
+//! across the backlash kinks (only its derivative jumps), and for a continuous field the
+//! saltation matrix is the identity. The tests check the monodromy against central differences
+//! of the map on orbits that cross the kinks.
+//!
+//! Newton is damped by backtracking on the residual's norm, and converges when the residual
+//! `max_k |P(y_k) − y_{k+1}|∞ / max(1, max_k |y_k|∞)` is at most
+//! [`OrbitSettings::tolerance`]; the map is integrated at the tighter
+//! [`OrbitSettings::integrator`] tolerances, so that the residual measures the orbit and not
+//! the integration error. A run that does not converge returns an [`Orbit`] with
+//! `converged = false` and a [`OrbitStatus`] saying why, never a panic.
+
+use faer::Mat;
+
+use crate::integrate::{AnyStepper, Method, Settings, Stats, Stepper, StopReason};
+use crate::lyapunov::{Variational, MAX_DIM};
+use crate::model::Model;
+
+/// Largest number of forcing periods [`Shooting::refine`] takes (its Newton system has
+/// `dim · period` unknowns).
+pub const MAX_PERIOD: usize = 256;
+
+/// Errors that make shooting impossible before it starts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OrbitError {
+    #[error("state dimension {0} is not supported (1..={MAX_DIM})")]
+    Dimension(usize),
+    #[error("period {0} is not supported: it must be in 1..={MAX_PERIOD} forcing periods")]
+    Period(usize),
+    #[error("the model has no forcing period: shooting needs a periodically forced model")]
+    Unforced,
+    #[error("the model provides no analytic Jacobian, which the variational equation needs")]
+    NoJacobian,
+    #[error("model has dimension {model} and {model_events} events, shooting was set up for {dim} and {events}")]
+    ModelMismatch {
+        model: usize,
+        model_events: usize,
+        dim: usize,
+        events: usize,
+    },
+    #[error("the guess has {got} components, expected {expected}")]
+    StateLength { expected: usize, got: usize },
+    #[error("invalid settings: {0}")]
+    Settings(&'static str),
+    #[error("{0}")]
+    Integration(String),
+}
+
+/// How to shoot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrbitSettings {
+    /// The integrator of the map and its variational equation (DOP853 at 1e-12 by default:
+    /// the map's error must stay below the residual asked for).
+    pub integrator: Settings,
+    /// Newton iterations at most.
+    pub max_iterations: usize,
+    /// Converged when the relative residual is at most this.
+    pub tolerance: f64,
+    /// A state component beyond this magnitude ends the run as diverged.
+    pub state_bound: f64,
+}
+
+impl Default for OrbitSettings {
+    fn default() -> Self {
+        OrbitSettings {
+            integrator: Settings {
+                method: Method::Dop853,
+                rtol: 1e-12,
+                atol: 1e-12,
+                ..Settings::default()
+            },
+            max_iterations: 40,
+            tolerance: 1e-10,
+            state_bound: 1e6,
+        }
+    }
+}
+
+/// How a refinement ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OrbitStatus {
+    /// The residual reached the tolerance.
+    Converged,
+    /// The iteration budget ran out; the residual is the last one.
+    MaxIterations,
+    /// No step along the Newton direction reduced the residual (a guess too far from any
+    /// orbit, or the integration's own noise reached before the tolerance).
+    Stalled,
+    /// The Newton matrix is singular (a multiplier at exactly 1, or a degenerate guess).
+    Singular,
+    /// The integration of a segment failed (a step budget, a blow-up, a non-finite state).
+    Integration(String),
+}
+
+impl OrbitStatus {
+    /// A short name: `converged`, `max-iterations`, `stalled`, `singular`, `integration`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            OrbitStatus::Converged => "converged",
+            OrbitStatus::MaxIterations => "max-iterations",
+            OrbitStatus::Stalled => "stalled",
+            OrbitStatus::Singular => "singular",
+            OrbitStatus::Integration(_) => "integration",
+        }
+    }
+}
+
+/// How a periodic orbit loses (or has lost) stability: the kind of its largest multiplier,
+/// where that lies outside the unit circle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Instability {
+    /// A real multiplier beyond +1 (the orbit is past a fold of cycles, or on its unstable
+    /// side).
+    Fold,
+    /// A real multiplier beyond −1 (past a period doubling).
+    PeriodDoubling,
+    /// A complex pair outside the unit circle (past a Neimark–Sacker bifurcation).
+    NeimarkSacker,
+}
+
+impl Instability {
+    /// `fold`, `period-doubling` or `neimark-sacker`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Instability::Fold => "fold",
+            Instability::PeriodDoubling => "period-doubling",
+            Instability::NeimarkSacker => "neimark-sacker",
+        }
+    }
+}
+
+/// A refined periodic orbit (or the last iterate of a refinement that did not converge).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Orbit {
+    /// Dimension of the state.
+    pub dim: usize,
+    /// Period in forcing periods.
+    pub period: usize,
+    /// Start time of the first segment: the orbit's points lie at `t0 + kT`.
+    pub t0: f64,
+    /// The forcing period `T`.
+    pub forcing_period: f64,
+    /// `period · dim` values: the states at `t0 + kT`, `k = 0 … period − 1`.
+    pub points: Vec<f64>,
+    /// Relative residual of the last iterate (see the module's documentation).
+    pub residual: f64,
+    /// Newton iterations taken.
+    pub iterations: usize,
+    pub status: OrbitStatus,
+    /// The monodromy matrix over the whole orbit, row-major `dim × dim` (of the last iterate).
+    pub monodromy: Vec<f64>,
+    /// The Floquet multipliers `(re, im)`, by decreasing modulus (empty when the eigenvalue
+    /// computation failed).
+    pub multipliers: Vec<(f64, f64)>,
+    /// Integration counters over the whole refinement.
+    pub stats: Stats,
+}
+
+impl Orbit {
+    pub fn converged(&self) -> bool {
+        self.status == OrbitStatus::Converged
+    }
+
+    /// The state at `t0 + kT`.
+    pub fn point(&self, k: usize) -> &[f64] {
+        &self.points[k * self.dim..(k + 1) * self.dim]
+    }
+
+    /// The largest multiplier modulus (NaN when there are none).
+    pub fn max_multiplier(&self) -> f64 {
+        self.multipliers
+            .first()
+            .map_or(f64::NAN, |&(re, im)| re.hypot(im))
+    }
+
+    /// Stable: converged, with every multiplier strictly inside the unit circle.
+    pub fn stable(&self) -> bool {
+        self.converged() && self.max_multiplier() < 1.0
+    }
+
+    /// The kind of the largest multiplier when it lies outside the unit circle.
+    pub fn instability(&self) -> Option<Instability> {
+        let &(re, im) = self.multipliers.first()?;
+        if re.hypot(im) <= 1.0 {
+            return None;
+        }
+        Some(multiplier_kind(re, im))
+    }
+}
+
+/// Which way a multiplier `re + i·im` leaves (or would leave) the unit circle: through +1,
+/// through −1, or as a complex pair. A multiplier counts as real when its imaginary part is
+/// below 1e-8 of its modulus: eigenvalue solvers return a real pair as a complex one with a
+/// tiny imaginary part.
+pub fn multiplier_kind(re: f64, im: f64) -> Instability {
+    if im.abs() > 1e-8 * re.hypot(im) {
+        Instability::NeimarkSacker
+    } else if re > 0.0 {
+        Instability::Fold
+    } else {
+        Instability::PeriodDoubling
+    }
+}
+
+/// The eigenvalues of a row-major `n × n` matrix `(re, im)`, by decreasing modulus (ties by
+/// decreasing real part, then imaginary part, so the order is deterministic). `None` when the
+/// eigenvalue iteration did not converge or the matrix is not finite.
+pub fn floquet_multipliers(m: &[f64], n: usize) -> Option<Vec<(f64, f64)>> {
+    assert_eq!(m.len(), n * n, "a {n} × {n} matrix");
+    if m.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let a = Mat::<f64>::from_fn(n, n, |i, j| m[i * n + j]);
+    let values = a.eigenvalues().ok()?;
+    let mut mu: Vec<(f64, f64)> = values.iter().map(|z| (z.re, z.im)).collect();
+    mu.sort_by(|a, b| {
+        let (ma, mb) = (a.0.hypot(a.1), b.0.hypot(b.1));
+        mb.total_cmp(&ma)
+            .then(b.0.total_cmp(&a.0))
+            .then(b.1.total_cmp(&a.1))
+    });
+    Some(mu)
+}
+
+/// Shooting with all its scratch: build once for a model shape, refine many orbits.
+pub struct Shooting {
+    settings: OrbitSettings,
+    n: usize,
+    n_events: usize,
+    /// The state and its `n` tangent vectors (`n(1 + n)` components).
+    variational: AnyStepper,
+    start: Vec<f64>,
+    stats: Stats,
+}
+
+impl std::fmt::Debug for Shooting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Shooting")
+            .field("settings", &self.settings)
+            .field("dim", &self.n)
+            .field("n_events", &self.n_events)
+            .finish()
+    }
+}
+
+/// Why one segment's integration failed.
+struct SegmentFailure(String);
+
+impl Shooting {
+    /// Scratch for models of dimension `dim` with `n_events` switching surfaces.
+    pub fn new(settings: &OrbitSettings, dim: usize, n_events: usize) -> Result<Self, OrbitError> {
+        if dim == 0 || dim > MAX_DIM {
+            return Err(OrbitError::Dimension(dim));
+        }
+        if !(settings.tolerance.is_finite() && settings.tolerance > 0.0) {
+            return Err(OrbitError::Settings(
+                "tolerance must be positive and finite",
+            ));
+        }
+        if settings.max_iterations == 0 {
+            return Err(OrbitError::Settings("max_iterations must be positive"));
+        }
+        if !(settings.state_bound > 0.0) {
+            return Err(OrbitError::Settings("state_bound must be positive"));
+        }
+        let vdim = dim * (1 + dim);
+        Ok(Shooting {
+            settings: *settings,
+            n: dim,
+            n_events,
+            variational: AnyStepper::new(&settings.integrator, vdim, n_events),
+            start: vec![0.0; vdim],
+            stats: Stats::default(),
+        })
+    }
+
+    /// The settings this was built with.
+    pub fn settings(&self) -> &OrbitSettings {
+        &self.settings
+    }
+
+    fn check<M: Model + ?Sized>(&self, model: &M, y: &[f64]) -> Result<f64, OrbitError> {
+        if model.dim() != self.n || model.n_events() != self.n_events {
+            return Err(OrbitError::ModelMismatch {
+                model: model.dim(),
+                model_events: model.n_events(),
+                dim: self.n,
+                events: self.n_events,
+            });
+        }
+        if y.len() != self.n {
+            return Err(OrbitError::StateLength {
+                expected: self.n,
+                got: y.len(),
+            });
+        }
+        let period = match model.forcing_period() {
+            Some(t) if t.is_finite() && t > 0.0 => t,
+            _ => return Err(OrbitError::Unforced),
+        };
+        let mut probe = [0.0; MAX_DIM * MAX_DIM];
+        if !model.jacobian(0.0, y, &mut probe[..self.n * self.n]) {
+            return Err(OrbitError::NoJacobian);
+        }
+        Ok(period)
+    }
+
+    /// One forcing period of the map from `(t0, y)` with its Jacobian: `P(y)` into `out` and
+    /// `DP(y)` into `jac` (row-major `n × n`).
+    fn segment<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t0: f64,
+        period: f64,
+        y: &[f64],
+        out: &mut [f64],
+        jac: &mut [f64],
+    ) -> Result<(), SegmentFailure> {
+        let n = self.n;
+        // The state, then tangent vector j = unit vector e_j (component-contiguous: v_j is
+        // start[n(1 + j) .. n(2 + j)]).
+        self.start.fill(0.0);
+        self.start[..n].copy_from_slice(y);
+        for j in 0..n {
+            self.start[n * (1 + j) + j] = 1.0;
+        }
+        self.variational.reset(t0, &self.start);
+        let system = Variational::new(model, n, n);
+        let reason = self
+            .variational
+            .advance_to(&system, t0 + period, &mut |_| {});
+        self.stats += self.variational.stats();
+        if reason != StopReason::Reached {
+            return Err(SegmentFailure(format!(
+                "integration stopped at τ = {:.6e}: {reason:?}",
+                self.variational.t()
+            )));
+        }
+        let end = self.variational.y();
+        let bound = self.settings.state_bound;
+        if let Some(v) = end[..n].iter().find(|v| !v.is_finite() || v.abs() > bound) {
+            return Err(SegmentFailure(format!(
+                "|y| reached {:.3e} > bound {bound:.3e} by τ = {:.6e}",
+                v.abs(),
+                t0 + period
+            )));
+        }
+        out.copy_from_slice(&end[..n]);
+        // Column j of DP is tangent vector j at the end.
+        for j in 0..n {
+            let v = &end[n * (1 + j)..n * (2 + j)];
+            for i in 0..n {
+                jac[i * n + j] = v[i];
+            }
+        }
+        Ok(())
+    }
+
+    /// `P^periods` from `(t0, y)` and its Jacobian, the monodromy matrix of that stretch
+    /// (row-major `n × n`), through the variational equation one forcing period at a time. For
+    /// a point on a period-`periods` orbit, its eigenvalues are the orbit's multipliers.
+    pub fn monodromy<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t0: f64,
+        y: &[f64],
+        periods: usize,
+    ) -> Result<(Vec<f64>, Vec<f64>), OrbitError> {
+        let period = self.check(model, y)?;
+        if periods == 0 || periods > MAX_PERIOD {
+            return Err(OrbitError::Period(periods));
+        }
+        let n = self.n;
+        let mut state = y.to_vec();
+        let mut next = vec![0.0; n];
+        let mut total = identity(n);
+        let mut seg = vec![0.0; n * n];
+        for _ in 0..periods {
+            self.segment(model, t0, period, &state, &mut next, &mut seg)
+                .map_err(|e| OrbitError::Integration(e.0))?;
+            total = matmul(&seg, &total, n);
+            std::mem::swap(&mut state, &mut next);
+        }
+        Ok((state, total))
+    }
+
+    /// Refine a period-`period` orbit from `guess`, a state near the orbit at time `t0` (for a
+    /// point from a stroboscopic record at `τ_k = τ0 + kT`, pass `τ_k`, or any `t0` congruent
+    /// to it modulo `T`). The other `period − 1` points start on the trajectory of `guess`.
+    pub fn refine<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t0: f64,
+        guess: &[f64],
+        period: usize,
+    ) -> Result<Orbit, OrbitError> {
+        let tf = self.check(model, guess)?;
+        if period == 0 || period > MAX_PERIOD {
+            return Err(OrbitError::Period(period));
+        }
+        self.stats = Stats::default();
+        let n = self.n;
+        let p = period;
+        let np = n * p;
+        let mut orbit = Orbit {
+            dim: n,
+            period: p,
+            t0,
+            forcing_period: tf,
+            points: vec![0.0; np],
+            residual: f64::INFINITY,
+            iterations: 0,
+            status: OrbitStatus::MaxIterations,
+            monodromy: vec![f64::NAN; n * n],
+            multipliers: Vec::new(),
+            stats: Stats::default(),
+        };
+
+        // The other points on the trajectory of the guess.
+        let mut images = vec![0.0; np];
+        let mut jacs = vec![0.0; p * n * n];
+        orbit.points[..n].copy_from_slice(guess);
+        for k in 0..p {
+            let (y, rest) = (orbit.points[k * n..(k + 1) * n].to_vec(), k + 1 < p);
+            if let Err(e) = self.segment(
+                model,
+                t0,
+                tf,
+                &y,
+                &mut images[k * n..(k + 1) * n],
+                &mut jacs[k * n * n..(k + 1) * n * n],
+            ) {
+                orbit.status = OrbitStatus::Integration(e.0);
+                orbit.stats = self.stats;
+                return Ok(orbit);
+            }
+            if rest {
+                let img = images[k * n..(k + 1) * n].to_vec();
+                orbit.points[(k + 1) * n..(k + 2) * n].copy_from_slice(&img);
+            }
+        }
+        let mut f = vec![0.0; np];
+        let mut res = residual(&orbit.points, &images, n, p, &mut f);
+
+        let mut trial = vec![0.0; np];
+        let mut trial_images = vec![0.0; np];
+        let mut trial_jacs = vec![0.0; p * n * n];
+        let mut trial_f = vec![0.0; np];
+        loop {
+            orbit.residual = res;
+            if res <= self.settings.tolerance {
+                orbit.status = OrbitStatus::Converged;
+                break;
+            }
+            if orbit.iterations == self.settings.max_iterations {
+                orbit.status = OrbitStatus::MaxIterations;
+                break;
+            }
+            orbit.iterations += 1;
+            // Newton: row block k is DP_k Δ_k − Δ_{k+1} = −F_k.
+            let Some(delta) = newton_step(&jacs, &f, n, p) else {
+                orbit.status = OrbitStatus::Singular;
+                break;
+            };
+            // Backtracking on the residual (max norm, relative): halve until it decreases.
+            let mut lambda = 1.0;
+            let mut accepted = false;
+            let mut failure = None;
+            for _ in 0..12 {
+                for ((t, y), d) in trial.iter_mut().zip(&orbit.points).zip(&delta) {
+                    *t = y + lambda * d;
+                }
+                let mut ok = true;
+                for k in 0..p {
+                    let y = trial[k * n..(k + 1) * n].to_vec();
+                    if let Err(e) = self.segment(
+                        model,
+                        t0,
+                        tf,
+                        &y,
+                        &mut trial_images[k * n..(k + 1) * n],
+                        &mut trial_jacs[k * n * n..(k + 1) * n * n],
+                    ) {
+                        failure = Some(e.0);
+                        ok = false;
+                        break;
+                    }
+                }
+                if ok {
+                    let r = residual(&trial, &trial_images, n, p, &mut trial_f);
+                    if r < res {
+                        res = r;
+                        accepted = true;
+                        break;
+                    }
+                }
+                lambda *= 0.5;
+            }
+            if !accepted {
+                orbit.status = match failure {
+                    Some(e) if lambda < 1e-3 => OrbitStatus::Integration(e),
+                    _ => OrbitStatus::Stalled,
+                };
+                break;
+            }
+            std::mem::swap(&mut orbit.points, &mut trial);
+            std::mem::swap(&mut images, &mut trial_images);
+            std::mem::swap(&mut jacs, &mut trial_jacs);
+            std::mem::swap(&mut f, &mut trial_f);
+        }
+
+        // The monodromy of the (last) iterate: DP_{p−1} ⋯ DP_0.
+        let mut total = identity(n);
+        for k in 0..p {
+            total = matmul(&jacs[k * n * n..(k + 1) * n * n], &total, n);
+        }
+        orbit.multipliers = floquet_multipliers(&total, n).unwrap_or_default();
+        orbit.monodromy = total;
+        orbit.stats = self.stats;
+        Ok(orbit)
+    }
+}
+
+/// `F_k = P(y_k) − y_{k+1 mod p}` into `f`; returns the relative residual
+/// `max |F|∞ / max(1, max |y|∞)`.
+fn residual(points: &[f64], images: &[f64], n: usize, p: usize, f: &mut [f64]) -> f64 {
+    let np = n * p;
+    let mut worst: f64 = 0.0;
+    for k in 0..p {
+        let next = ((k + 1) % p) * n;
+        for i in 0..n {
+            let v = images[k * n + i] - points[next + i];
+            f[k * n + i] = v;
+            worst = worst.max(v.abs());
+        }
+    }
+    let scale = points[..np].iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    if worst.is_finite() {
+        worst / scale
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Solves the block-cyclic Newton system `DP_k Δ_k − Δ_{k+1 mod p} = −F_k` (faer LU with
+/// partial pivoting; `None` when singular or not finite).
+fn newton_step(jacs: &[f64], f: &[f64], n: usize, p: usize) -> Option<Vec<f64>> {
+    let np = n * p;
+    let mut a = Mat::<f64>::zeros(np, np);
+    for k in 0..p {
+        let jk = &jacs[k * n * n..(k + 1) * n * n];
+        let next = ((k + 1) % p) * n;
+        for i in 0..n {
+            for j in 0..n {
+                a[(k * n + i, k * n + j)] += jk[i * n + j];
+            }
+            a[(k * n + i, next + i)] -= 1.0;
+        }
+    }
+    let rhs = Mat::<f64>::from_fn(np, 1, |i, _| -f[i]);
+    let lu = a.partial_piv_lu();
+    let x = faer::linalg::solvers::Solve::solve(&lu, &rhs);
+    let delta: Vec<f64> = (0..np).map(|i| x[(i, 0)]).collect();
+    delta.iter().all(|v| v.is_finite()).then_some(delta)
+}
+
+fn identity(n: usize) -> Vec<f64> {
+    let mut m = vec![0.0; n * n];
+    for i in 0..n {
+        m[i * n + i] = 1.0;
+    }
+    m
+}
+
+/// `a · b` for row-major `n × n` matrices.
+fn matmul(a: &[f64], b: &[f64], n: usize) -> Vec<f64> {
+    let mut c = vec![0.0; n * n];
+    for i in 0..n {
+        for k in 0..n {
+            let aik = a[i * n + k];
+            for j in 0..n {
+                c[i * n + j] += aik * b[k * n + j];
+            }
+        }
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The eigenvalues of a rotation-scaling block and a real diagonal: known exactly.
+    #[test]
+    fn multipliers_of_a_known_matrix_sorted_by_modulus() {
+        // diag(0.5, −2) ⊕ 0.9·R(θ).
+        let (c, s) = (0.9 * 0.3f64.cos(), 0.9 * 0.3f64.sin());
+        #[rustfmt::skip]
+        let m = [
+            0.5, 0.0, 0.0, 0.0,
+            0.0, -2.0, 0.0, 0.0,
+            0.0, 0.0, c, -s,
+            0.0, 0.0, s, c,
+        ];
+        let mu = floquet_multipliers(&m, 4).unwrap();
+        assert!((mu[0].0 + 2.0).abs() < 1e-14 && mu[0].1.abs() < 1e-14);
+        assert!((mu[1].0 - c).abs() < 1e-14 && (mu[1].1 - s).abs() < 1e-14);
+        assert!((mu[2].0 - c).abs() < 1e-14 && (mu[2].1 + s).abs() < 1e-14);
+        assert!((mu[3].0 - 0.5).abs() < 1e-14);
+        assert_eq!(
+            multiplier_kind(mu[0].0, mu[0].1),
+            Instability::PeriodDoubling
+        );
+        assert_eq!(
+            multiplier_kind(mu[1].0, mu[1].1),
+            Instability::NeimarkSacker
+        );
+        assert_eq!(multiplier_kind(1.2, 1e-12), Instability::Fold);
+        assert!(floquet_multipliers(&[f64::NAN], 1).is_none());
+    }
+
+    /// The block-cyclic Newton system against its definition on random blocks.
+    #[test]
+    fn newton_step_solves_the_block_cyclic_system() {
+        let mut rng = crate::random::SplitMix64::new(7);
+        let (n, p) = (3, 4);
+        let jacs: Vec<f64> = (0..p * n * n).map(|_| rng.next_f64() * 2.0 - 1.0).collect();
+        let f: Vec<f64> = (0..n * p).map(|_| rng.next_f64() - 0.5).collect();
+        let d = newton_step(&jacs, &f, n, p).unwrap();
+        for k in 0..p {
+            let next = ((k + 1) % p) * n;
+            for i in 0..n {
+                let mut row = -d[next + i];
+                for j in 0..n {
+                    row += jacs[k * n * n + i * n + j] * d[k * n + j];
+                }
+                assert!((row + f[k * n + i]).abs() < 1e-12, "{k} {i}");
+            }
+        }
+    }
+}

@@ -1,0 +1,415 @@
+//! Shooting and Floquet multipliers (`orbit`), each against an independent reference:
+//! central differences of the map (with and without kinks crossed), Liouville's formula, the
+//! analytic multipliers of linear systems, the Mathieu equation's first instability tongue
+//! (DLMF §28.6), and the brute-force attractor of the same point.
+
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::integrate::{AnyStepper, Settings, Stepper, StopReason};
+use gearsweep_solver::model::bevel::{BevelGear, DIM, XN};
+use gearsweep_solver::model::params::{Backlash, BevelParams};
+use gearsweep_solver::model::reference::{Duffing, LinearOscillator};
+use gearsweep_solver::model::Model;
+use gearsweep_solver::orbit::{Instability, OrbitError, OrbitSettings, OrbitStatus, Shooting};
+use gearsweep_solver::report::Regime;
+
+fn tight() -> Settings {
+    Settings {
+        rtol: 1e-13,
+        atol: 1e-13,
+        ..Settings::default()
+    }
+}
+
+/// `P^periods(y)` by a plain integration of the state alone (no tangents), so the map is
+/// computed independently of the variational integration under test.
+fn map<M: Model>(model: &M, t0: f64, y: &[f64], periods: usize) -> Vec<f64> {
+    let t = model.forcing_period().unwrap();
+    let mut s = AnyStepper::new(&tight(), model.dim(), model.n_events());
+    s.reset(t0, y);
+    let r = s.advance_to(model, t0 + periods as f64 * t, &mut |_| {});
+    assert_eq!(r, StopReason::Reached);
+    s.y().to_vec()
+}
+
+/// A state on the attractor the regular analysis finds from rest, with its period.
+fn attractor(gear: &BevelGear) -> (Vec<f64>, usize) {
+    let settings = AnalysisSettings::default();
+    let mut a = Analyzer::new(&settings, &Settings::default(), DIM, gear.n_events()).unwrap();
+    let r = a.analyze(gear, &[0.0; DIM]);
+    assert_eq!(r.regime, Regime::Periodic, "{:?}", r.note);
+    let n = r.poincare.len() / DIM;
+    (
+        r.poincare[(n - 1) * DIM..].to_vec(),
+        r.period.unwrap() as usize,
+    )
+}
+
+fn gear(preset: &str, omega: f64) -> BevelGear {
+    let mut p = BevelParams::preset(preset).unwrap();
+    p.omega_h = omega;
+    BevelGear::new(&p).unwrap()
+}
+
+/// Largest |a − b| over the largest |b|.
+fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+/// The monodromy from the variational equation against central differences of the map, column
+/// by column: on the polynomial backlash (smooth) and on the exact dead zone with an orbit whose
+/// x_n crosses the kinks at ±b within the period (where the field is continuous but its
+/// derivative jumps: the variational equation with no saltation must still be the derivative).
+#[test]
+fn monodromy_matches_central_differences_of_the_map() {
+    // At ω_h = 1.0 the dead-zone model runs period 2 with single-sided impacts: x_n in about
+    // [−0.03, 0.81] against b = 0.26, so the teeth separate and re-engage every orbit.
+    for (preset, omega, must_cross) in [("paper", 1.5, false), ("paper-deadzone", 1.0, true)] {
+        let g = gear(preset, omega);
+        let (y, p) = attractor(&g);
+        if must_cross {
+            // The orbit crosses a kink: x_n passes through +b or −b.
+            let xs = trajectory_xn(&g, &y, p);
+            let b = g.mesh().unwrap().half_backlash;
+            let (lo, hi) = xs
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+            assert!(
+                (lo < b && hi > b) || (lo < -b && hi > -b),
+                "{preset}: x_n in [{lo}, {hi}] does not cross ±{b}"
+            );
+        }
+        let settings = OrbitSettings {
+            integrator: tight(),
+            ..OrbitSettings::default()
+        };
+        let mut sh = Shooting::new(&settings, DIM, g.n_events()).unwrap();
+        let (end, m) = sh.monodromy(&g, 0.0, &y, p).unwrap();
+        assert!(rel_diff(&end, &map(&g, 0.0, &y, p)) < 1e-10);
+        let mut fd = vec![0.0; DIM * DIM];
+        for j in 0..DIM {
+            let h = 1e-5 * y[j].abs().max(1e-2);
+            let (mut yp, mut ym) = (y.clone(), y.clone());
+            yp[j] += h;
+            ym[j] -= h;
+            let (pp, pm) = (map(&g, 0.0, &yp, p), map(&g, 0.0, &ym, p));
+            for i in 0..DIM {
+                fd[i * DIM + j] = (pp[i] - pm[i]) / (2.0 * h);
+            }
+        }
+        let err = rel_diff(&m, &fd);
+        assert!(
+            err < 1e-6,
+            "{preset}: monodromy vs central differences {err:e}"
+        );
+    }
+}
+
+/// x_n along `periods` forcing periods from `y`, finely sampled.
+fn trajectory_xn(g: &BevelGear, y: &[f64], periods: usize) -> Vec<f64> {
+    let t = g.forcing_period().unwrap() * periods as f64;
+    let mut s = AnyStepper::new(&Settings::default(), DIM, g.n_events());
+    s.reset(0.0, y);
+    let mut xs = vec![y[XN]];
+    for k in 1..=400 {
+        s.advance_to(g, t * k as f64 / 400.0, &mut |_| {});
+        xs.push(s.y()[XN]);
+    }
+    xs
+}
+
+/// Liouville's formula: det M = exp(∫ div f dτ) over the orbit. The bevel model's divergence is
+/// constant (its damping), so ln|det M| = div · T, and det M is the product of the multipliers.
+#[test]
+fn liouville_determinant_of_the_monodromy() {
+    for preset in ["paper", "paper-deadzone"] {
+        let g = gear(preset, 1.5);
+        let (y, p) = attractor(&g);
+        let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+        let orbit = sh.refine(&g, 0.0, &y, p).unwrap();
+        assert!(orbit.converged(), "{preset}: {:?}", orbit.status);
+        let ln_det: f64 = orbit
+            .multipliers
+            .iter()
+            .map(|&(re, im)| re.hypot(im).ln())
+            .sum();
+        let want = g.divergence() * g.forcing_period().unwrap() * p as f64;
+        assert!(
+            ((ln_det - want) / want).abs() < 1e-8,
+            "{preset}: ln det {ln_det} vs ∫div {want}"
+        );
+    }
+}
+
+/// The damped linear oscillator: the orbit is the steady harmonic response, and the multipliers
+/// are exp(λT) for the eigenvalues λ = −ζω₀ ± iω₀√(1 − ζ²).
+#[test]
+fn linear_oscillator_multipliers_are_exp_lambda_t() {
+    let m = LinearOscillator {
+        zeta: 0.05,
+        omega0: 1.0,
+        force: 0.3,
+        omega: 1.3,
+    };
+    let t = m.forcing_period().unwrap();
+    let mut sh = Shooting::new(&OrbitSettings::default(), 2, 0).unwrap();
+    let orbit = sh.refine(&m, 0.0, &[0.0, 0.0], 1).unwrap();
+    assert!(orbit.converged(), "{:?}", orbit.status);
+    assert!(orbit.residual <= 1e-10);
+    // The steady state x = A cos(Ωt − φ): its amplitude is the analytic one.
+    let x0 = orbit.point(0);
+    let amp = (x0[0] * x0[0] + (x0[1] / m.omega).powi(2)).sqrt();
+    assert!((amp - m.steady_amplitude()).abs() < 1e-9 * amp, "{amp}");
+    let (re, im) = (
+        -m.zeta * m.omega0,
+        m.omega0 * (1.0 - m.zeta * m.zeta).sqrt(),
+    );
+    let (mr, mi) = (
+        (re * t).exp() * (im * t).cos(),
+        (re * t).exp() * (im * t).sin(),
+    );
+    for &(a, b) in &orbit.multipliers {
+        assert!(
+            (a - mr).abs() < 1e-10 && (b.abs() - mi.abs()).abs() < 1e-10,
+            "μ = {a} + {b}i, want {mr} ± {mi}i"
+        );
+    }
+    assert!(orbit.stable());
+}
+
+/// The bevel model's linear limit (exact dead zone at b = 0, κ = 0: a constant Jacobian A):
+/// its 14 multipliers are exp(λT) for the 14 eigenvalues λ of A, computed separately.
+#[test]
+fn bevel_linear_limit_multipliers_are_exp_lambda_t() {
+    let mut p = BevelParams::preset("paper").unwrap();
+    p.backlash = Backlash::DeadZone;
+    p.b = 0.0;
+    p.kappa = [0.0; 5];
+    p.omega_h = 1.7;
+    let g = BevelGear::new(&p).unwrap();
+    let t = g.forcing_period().unwrap();
+    let mut jac = vec![0.0; DIM * DIM];
+    assert!(g.jacobian(0.0, &[0.3; DIM], &mut jac));
+    let a = faer::Mat::<f64>::from_fn(DIM, DIM, |i, j| jac[i * DIM + j]);
+    let want: Vec<(f64, f64)> = a
+        .eigenvalues()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            let r = (l.re * t).exp();
+            (r * (l.im * t).cos(), r * (l.im * t).sin())
+        })
+        .collect();
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+    let orbit = sh.refine(&g, 0.0, &[0.0; DIM], 1).unwrap();
+    assert!(orbit.converged(), "{:?}", orbit.status);
+    assert_eq!(orbit.multipliers.len(), DIM);
+    // Every computed multiplier has an analytic partner, and the partners are all used.
+    let mut used = vec![false; DIM];
+    for &(re, im) in &orbit.multipliers {
+        let (k, d) = want
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| !used[*k])
+            .map(|(k, w)| (k, (w.0 - re).hypot(w.1 - im)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        used[k] = true;
+        assert!(
+            d < 1e-9,
+            "μ = {re} + {im}i: nearest exp(λT) {:?} at {d:e}",
+            want[k]
+        );
+    }
+}
+
+/// The Mathieu equation `x'' + (a + 2q cos 2t) x = 0` (period π).
+struct Mathieu {
+    a: f64,
+    q: f64,
+}
+
+impl Model for Mathieu {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
+        dydt[0] = y[1];
+        dydt[1] = -(self.a + 2.0 * self.q * (2.0 * t).cos()) * y[0];
+    }
+    fn jacobian(&self, t: f64, _y: &[f64], jac: &mut [f64]) -> bool {
+        jac[0] = 0.0;
+        jac[1] = 1.0;
+        jac[2] = -(self.a + 2.0 * self.q * (2.0 * t).cos());
+        jac[3] = 0.0;
+        true
+    }
+    fn forcing_period(&self) -> Option<f64> {
+        Some(std::f64::consts::PI)
+    }
+}
+
+/// The first instability tongue of the Mathieu equation, bounded by the characteristic values
+/// b₁(q) < a < a₁(q) where a multiplier passes −1 (tr M = −2). Found by bisection on the trace
+/// of the Floquet code's monodromy, against the power series of DLMF §28.6(i) (eqs. 28.6.3 and
+/// 28.6.4; Abramowitz & Stegun 20.2.25), whose next terms are below 1e-11 at q = 0.2.
+#[test]
+fn mathieu_first_tongue_matches_the_dlmf_series() {
+    let settings = OrbitSettings {
+        integrator: tight(),
+        ..OrbitSettings::default()
+    };
+    let mut sh = Shooting::new(&settings, 2, 0).unwrap();
+    for q in [0.1f64, 0.2] {
+        let mut trace_plus_2 = |a: f64| {
+            let (_, m) = sh
+                .monodromy(&Mathieu { a, q }, 0.0, &[0.0, 0.0], 1)
+                .unwrap();
+            m[0] + m[3] + 2.0
+        };
+        let mut bisect = |mut lo: f64, mut hi: f64| {
+            let flo = trace_plus_2(lo);
+            assert!(
+                flo * trace_plus_2(hi) < 0.0,
+                "no sign change in [{lo}, {hi}]"
+            );
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if trace_plus_2(mid) * flo > 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        let a1 = bisect(1.0, 1.0 + 2.0 * q);
+        let b1 = bisect(1.0 - 2.0 * q, 1.0);
+        let (q2, q3, q4, q5, q6, q7) =
+            (q * q, q.powi(3), q.powi(4), q.powi(5), q.powi(6), q.powi(7));
+        let a1_series = 1.0 + q - q2 / 8.0 - q3 / 64.0 - q4 / 1536.0
+            + 11.0 * q5 / 36864.0
+            + 49.0 * q6 / 589824.0
+            - 55.0 * q7 / 9437184.0;
+        let b1_series = 1.0 - q - q2 / 8.0 + q3 / 64.0 - q4 / 1536.0 - 11.0 * q5 / 36864.0
+            + 49.0 * q6 / 589824.0
+            + 55.0 * q7 / 9437184.0;
+        assert!(
+            (a1 - a1_series).abs() < 1e-9,
+            "q = {q}: a1 {a1} vs {a1_series}"
+        );
+        assert!(
+            (b1 - b1_series).abs() < 1e-9,
+            "q = {q}: b1 {b1} vs {b1_series}"
+        );
+        // Inside the tongue the trivial solution is unstable through −1.
+        let mid = Mathieu {
+            a: 0.5 * (a1 + b1),
+            q,
+        };
+        let orbit = sh.refine(&mid, 0.0, &[0.0, 0.0], 1).unwrap();
+        assert!(orbit.converged());
+        assert_eq!(orbit.instability(), Some(Instability::PeriodDoubling));
+    }
+}
+
+/// On the paper's period-1 point the refined orbit is the brute-force attractor's Poincaré point
+/// (to 1e-6), converged to a relative residual ≤ 1e-10, stable, and its point really returns
+/// after one period under an independent plain integration.
+#[test]
+fn paper_period_1_orbit_is_the_attractor() {
+    let g = gear("paper", 1.5);
+    let (y, p) = attractor(&g);
+    assert_eq!(p, 1);
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+    let orbit = sh.refine(&g, 0.0, &y, 1).unwrap();
+    assert!(orbit.converged(), "{:?}", orbit.status);
+    assert!(orbit.residual <= 1e-10, "{}", orbit.residual);
+    assert!(rel_diff(orbit.point(0), &y) < 1e-6);
+    assert!(rel_diff(&map(&g, 0.0, orbit.point(0), 1), orbit.point(0)) < 1e-9);
+    assert!(orbit.stable() && orbit.instability().is_none());
+    assert!(orbit.max_multiplier() > 0.0 && orbit.max_multiplier() < 1.0);
+}
+
+/// The two-well Duffing oscillator at γ = 0.28 runs a stable period-2 orbit (Jordan & Smith, as
+/// in the analysis tests): multiple shooting over two segments converges on it, and its two
+/// points map onto each other. At γ = 0.1 an unstable period-1 orbit circles the hilltop x = 0:
+/// shooting from x = 0 finds it, with a real multiplier beyond +1 (a saddle).
+#[test]
+fn duffing_period_2_and_unstable_orbits() {
+    let m = Duffing::jordan_smith(0.28);
+    let settings = AnalysisSettings::default();
+    let mut a = Analyzer::new(&settings, &Settings::default(), 2, 0).unwrap();
+    let r = a.analyze(&m, &[1.0, 0.0]);
+    assert_eq!(r.period, Some(2));
+    let y = r.poincare[r.poincare.len() - 2..].to_vec();
+    let mut sh = Shooting::new(&OrbitSettings::default(), 2, 0).unwrap();
+    let orbit = sh.refine(&m, 0.0, &y, 2).unwrap();
+    assert!(orbit.converged(), "{:?}", orbit.status);
+    assert!(rel_diff(&map(&m, 0.0, orbit.point(0), 1), orbit.point(1)) < 1e-9);
+    assert!(rel_diff(&map(&m, 0.0, orbit.point(1), 1), orbit.point(0)) < 1e-9);
+    assert!(
+        rel_diff(orbit.point(0), orbit.point(1)) > 1e-3,
+        "a true period 2"
+    );
+    assert!(orbit.stable());
+
+    // The guess: the response of the equation linearised at the hilltop,
+    // x'' + 0.3x' − x = γ cos 1.2t, x = A cos 1.2t + B sin 1.2t.
+    let m = Duffing::jordan_smith(0.1);
+    let (w, d) = (1.2, 0.3);
+    let (re, im) = (-w * w - 1.0, d * w); // (−ω² − 1) + i δω acting on A − iB
+    let den = re * re + im * im;
+    let (a, b) = (m.gamma * re / den, m.gamma * im / den);
+    let orbit = sh.refine(&m, 0.0, &[a, w * b], 1).unwrap();
+    assert!(orbit.converged(), "{:?}", orbit.status);
+    assert!(
+        orbit.point(0)[0].abs() < 0.2,
+        "the hilltop orbit: {:?}",
+        orbit.point(0)
+    );
+    assert!(!orbit.stable());
+    assert_eq!(orbit.instability(), Some(Instability::Fold));
+    // A saddle: one multiplier outside, one inside (their product is e^{−δT}).
+    assert!(orbit.multipliers[1].0.hypot(orbit.multipliers[1].1) < 1.0);
+}
+
+/// Bad requests are errors, a hopeless guess is a status: never a panic.
+#[test]
+fn failures_are_statuses_or_errors() {
+    let g = gear("paper", 1.5);
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+    assert_eq!(
+        sh.refine(&g, 0.0, &[0.0; DIM], 0).unwrap_err(),
+        OrbitError::Period(0)
+    );
+    assert!(matches!(
+        sh.refine(&g, 0.0, &[0.0; 3], 1).unwrap_err(),
+        OrbitError::StateLength { .. }
+    ));
+    let free = LinearOscillator::free(0.1, 1.0);
+    let mut sh2 = Shooting::new(&OrbitSettings::default(), 2, 0).unwrap();
+    assert_eq!(
+        sh2.refine(&free, 0.0, &[1.0, 0.0], 1).unwrap_err(),
+        OrbitError::Unforced
+    );
+    // A softening spring started beyond its potential's hilltop escapes to infinity within one
+    // period: the refinement ends with an integration status that says so.
+    let escape = Duffing {
+        delta: 0.1,
+        alpha: 1.0,
+        beta: -1.0,
+        gamma: 0.1,
+        omega: 1.0,
+    };
+    let orbit = sh2.refine(&escape, 0.0, &[3.0, 0.0], 1).unwrap();
+    assert!(!orbit.converged());
+    assert!(
+        matches!(&orbit.status, OrbitStatus::Integration(m) if m.contains("bound") || m.contains("stopped")),
+        "{:?}",
+        orbit.status
+    );
+}
