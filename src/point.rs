@@ -104,7 +104,7 @@ fn window(
     let mut st = AnyStepper::new(settings, DIM, gear.n_events());
     st.reset(0.0, &report.final_state);
     let mut poincare = Vec::new();
-    strobe.run(&mut st, gear, periods, &mut poincare, Some(&mut series));
+    strobe.run_bevel(&mut st, gear, periods, &mut poincare, Some(&mut series));
     Ok(Window { series, poincare })
 }
 
@@ -148,7 +148,7 @@ pub fn run(a: &PointArgs) -> Result<ExitCode> {
     }
     let mut analyzer = Analyzer::new(&analysis, &settings, DIM, gear.n_events())?;
     let start = Instant::now();
-    let report = analyzer.analyze(&gear, &[0.0; DIM]);
+    let report = analyzer.analyze_bevel(&gear, &[0.0; DIM]);
     let elapsed = start.elapsed().as_secs_f64();
 
     // The fit range only matters for the polynomial backlash: how much of the recorded motion

@@ -389,8 +389,10 @@ impl LaneAnalyzer {
         c
     }
 
-    /// Analyse every point `source` hands out, until it has none left for any slot.
-    pub fn run<S: PointSource + ?Sized>(&mut self, source: &mut S) {
+    /// Analyse every point `source` hands out, until it has none left for any slot. Not
+    /// generic over the source (it is asked once per point, not per step), so the batched
+    /// pipeline is compiled once, here, not again in every crate that runs it.
+    pub fn run(&mut self, source: &mut dyn PointSource) {
         self.free.clear();
         self.free.extend(0..POINTS);
         loop {
@@ -425,7 +427,7 @@ impl LaneAnalyzer {
     }
 
     /// The reports of finished slots to the source; the slots become the next ones asked.
-    fn hand_out<S: PointSource + ?Sized>(&mut self, source: &mut S) {
+    fn hand_out(&mut self, source: &mut dyn PointSource) {
         // Reversed, so that the front of the free list is the lowest finished slot.
         for s in (0..POINTS).rev() {
             if let Some(report) = self.done[s].take() {
@@ -516,7 +518,7 @@ impl LaneAnalyzer {
 
     /// Give free plain lanes new points from free slots: a batchable point starts in a lane,
     /// others are analysed by the scalar analyzer at once (and their slot asked again).
-    fn refill<S: PointSource + ?Sized>(&mut self, source: &mut S) {
+    fn refill(&mut self, source: &mut dyn PointSource) {
         while let Some(l) = self.plain.free_lane() {
             let Some(s) = self.free.pop_front() else {
                 return;

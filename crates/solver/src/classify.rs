@@ -54,6 +54,7 @@
 use crate::contact::contact_shares;
 use crate::integrate::{AnyStepper, Settings, Stats, Stepper, StopReason};
 use crate::lyapunov::{Lyapunov, LyapunovError, LyapunovSettings};
+use crate::model::bevel::BevelGear;
 use crate::model::Model;
 use crate::period::{detect_period, repeat_error, tolerance};
 use crate::report::{PointReport, Regime, SpectralPeak};
@@ -331,6 +332,14 @@ impl Analyzer {
     /// The settings this was built with.
     pub fn settings(&self) -> &AnalysisSettings {
         &self.settings
+    }
+
+    /// [`Analyzer::analyze`] for the bevel gear pair, compiled once in this crate: callers in
+    /// other crates call it instead of instantiating the generic pipeline (and its step loops)
+    /// again in their own code, which would cost their build that compile time again.
+    #[inline(never)]
+    pub fn analyze_bevel(&mut self, model: &BevelGear, y0: &[f64]) -> PointReport {
+        self.analyze(model, y0)
     }
 
     /// Analyse the response of `model` from `y0` at τ = 0. Never panics on a bad model or

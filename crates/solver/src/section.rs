@@ -20,7 +20,8 @@
 
 use thiserror::Error;
 
-use crate::integrate::{DenseOutput, Stepper, StopReason};
+use crate::integrate::{AnyStepper, DenseOutput, Stepper, StopReason};
+use crate::model::bevel::BevelGear;
 use crate::model::Model;
 
 /// Invalid section or series settings.
@@ -215,6 +216,21 @@ impl Strobe {
             self.y.resize(dim, 0.0);
             self.f.resize(dim, 0.0);
         }
+    }
+
+    /// [`Strobe::run`] with the run-time chosen stepper on the bevel gear pair, compiled once in
+    /// this crate so that callers elsewhere do not compile the step loops again (see
+    /// [`crate::classify::Analyzer::analyze_bevel`]).
+    #[inline(never)]
+    pub fn run_bevel(
+        &mut self,
+        stepper: &mut AnyStepper,
+        model: &BevelGear,
+        n_periods: usize,
+        points: &mut Vec<f64>,
+        series: Option<&mut TimeSeries>,
+    ) -> StopReason {
+        self.run(stepper, model, n_periods, points, series)
     }
 
     /// Integrate `n_periods` periods from the stepper's current state, appending the state at

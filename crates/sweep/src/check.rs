@@ -368,7 +368,7 @@ pub fn run(
                             gear.n_events(),
                         )
                         .map_err(|e| SweepError::Option(format!("{}: {e}", case.name)))?;
-                        an.analyze(&gear, &plan.initial_state)
+                        an.analyze_bevel(&gear, &plan.initial_state)
                     }
                 };
                 let failures = compare(

@@ -49,7 +49,7 @@ impl PointSolver for AnalyzerSolver {
             self.analyzer = Some((dim, n_events, a));
         }
         let (_, _, analyzer) = self.analyzer.as_mut().expect("built above");
-        Ok(analyzer.analyze(&model, y0))
+        Ok(analyzer.analyze_bevel(&model, y0))
     }
 
     fn reset(&mut self) {
