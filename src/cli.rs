@@ -66,9 +66,50 @@ pub enum Command {
                             gearsweep point --omega 1.96 --plot fig.png"
     )]
     Point(PointArgs),
+    /// Refine a periodic orbit of one operating point by shooting, with its Floquet
+    /// multipliers and stability. Starts from the attractor the regular analysis finds from
+    /// rest (or from `--guess`); exits 1 when the refinement does not converge.
+    #[command(
+        after_help = "Examples: the period-1 orbit of the paper at 1.5, then an unstable \
+                            period-1 orbit inside the chaotic range\n  \
+                            gearsweep orbit --omega 1.5 --plot orbit.png\n  \
+                            gearsweep orbit --omega 2.5 --period 1 --json"
+    )]
+    Orbit(OrbitArgs),
     /// List the model presets with every value.
     #[command(after_help = "Example:\n  gearsweep presets")]
     Presets,
+}
+
+#[derive(Debug, Args)]
+pub struct OrbitArgs {
+    /// Meshing frequency ω_h (dimensionless).
+    #[arg(long)]
+    pub omega: f64,
+    /// Period in forcing periods (default: the attractor's, or the guess file's).
+    #[arg(long, value_name = "P")]
+    pub period: Option<usize>,
+    /// Model preset (see `gearsweep presets`).
+    #[arg(long, default_value = "paper")]
+    pub preset: String,
+    /// Override a model parameter: `--set name=value` (repeatable), e.g. `--set b=0.3`.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Start from a state in a JSON file: the output of `orbit --json` or `point --json`, or an
+    /// array of the 14 state components.
+    #[arg(long, value_name = "FILE")]
+    pub guess: Option<PathBuf>,
+    /// Integration tolerance (rtol = atol) of the map and its variational equation (default
+    /// 1e-12).
+    #[arg(long)]
+    pub tol: Option<f64>,
+    /// Print one JSON object instead of the readable summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw the multipliers in the complex plane (with the unit circle) beside the orbit's phase
+    /// plane, to this PNG or SVG file.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Which integrator.
@@ -186,6 +227,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Zones { dir } => crate::sweep::zones(&dir),
         Command::Check { spec, threads } => crate::sweep::check(&spec, threads),
         Command::Point(a) => crate::point::run(&a),
+        Command::Orbit(a) => crate::orbit::run(&a),
         Command::Presets => crate::point::presets(),
     }
 }
@@ -196,8 +238,8 @@ mod tests {
     use clap::CommandFactory;
 
     /// The `gearsweep` command lines of a text: lines of its fenced code blocks that start with
-    /// `gearsweep ` or `cargo run --release -- `, as argument vectors (a trailing `# comment` or
-    /// `|| …` dropped).
+    /// `gearsweep ` or `cargo run --release -- `, as argument vectors (a trailing `# comment`,
+    /// `|| …` or `> file` dropped).
     fn command_lines(text: &str) -> Vec<Vec<String>> {
         let mut fenced = false;
         let mut lines = Vec::new();
@@ -220,6 +262,7 @@ mod tests {
             .or_else(|| line.strip_prefix("gearsweep "))?;
         let rest = rest.split(" #").next().unwrap_or(rest);
         let rest = rest.split(" ||").next().unwrap_or(rest);
+        let rest = rest.split(" >").next().unwrap_or(rest);
         let mut args = vec!["gearsweep".to_string()];
         args.extend(rest.split_whitespace().map(str::to_string));
         Some(args)

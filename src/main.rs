@@ -1,6 +1,7 @@
 //! `gearsweep`: the command. Glue only: it parses arguments and calls the libraries.
 
 mod cli;
+mod orbit;
 mod point;
 mod sweep;
 

@@ -206,3 +206,84 @@ fn unwritable_out_is_named_once() {
     assert_eq!(err.matches("os error").count(), 1, "cause said once: {err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `orbit --json` on the paper's period-1 point: a converged, stable orbit whose point is the
+/// attractor `point` reports (to 1e-6), with 14 multipliers inside the unit circle; its own
+/// output is a valid `--guess`, from which it converges again at once.
+#[test]
+fn orbit_json_refines_the_attractor() {
+    let (code, out, err) = gearsweep(&["orbit", "--omega", "1.5", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["converged"], true, "{v}");
+    assert_eq!(v["period"], 1);
+    assert_eq!(v["stable"], true);
+    assert!(v["residual"].as_f64().unwrap() <= 1e-10);
+    let mu = v["multipliers"].as_array().unwrap();
+    assert_eq!(mu.len(), 14);
+    let max = v["max_multiplier"].as_f64().unwrap();
+    assert!(max > 0.0 && max < 1.0, "{max}");
+    for m in mu {
+        let (re, im) = (m[0].as_f64().unwrap(), m[1].as_f64().unwrap());
+        assert!(re.hypot(im) <= max * (1.0 + 1e-12));
+    }
+    let orbit_point: Vec<f64> = v["points"][0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(orbit_point.len(), 14);
+
+    let (code, out, err) = gearsweep(&["point", "--omega", "1.5", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let p: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let last = p["poincare"].as_array().unwrap().last().unwrap().clone();
+    for (a, b) in orbit_point.iter().zip(last.as_array().unwrap()) {
+        assert!((a - b.as_f64().unwrap()).abs() < 1e-6, "{a} vs {b}");
+    }
+
+    let dir = std::env::temp_dir().join(format!("gearsweep-cli-orbit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let guess = dir.join("orbit.json");
+    std::fs::write(&guess, serde_json::to_string(&v).unwrap()).unwrap();
+    let png = dir.join("orbit.png");
+    let (code, out, err) = gearsweep(&[
+        "orbit",
+        "--omega",
+        "1.5",
+        "--json",
+        "--guess",
+        guess.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let again: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(again["converged"], true);
+    assert!(again["iterations"].as_u64().unwrap() <= 1, "{again}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Bad `orbit` arguments are clear errors naming the argument, never a panic.
+#[test]
+fn orbit_bad_input_is_a_clear_error() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["orbit", "--omega", "1.5", "--period", "0"], "--period 0"),
+        (&["orbit", "--omega=-1"], "omega_h"),
+        (
+            &["orbit", "--omega", "1.5", "--guess", "no/such.json"],
+            "--guess",
+        ),
+        (&["orbit", "--omega", "1.5", "--tol", "0"], "--tol"),
+        (&["orbit", "--omega", "1.5", "--set", "b=wide"], "`b`"),
+    ];
+    for (args, needle) in cases {
+        let (code, out, err) = gearsweep(args);
+        assert_ne!(code, 0, "{args:?} should fail: {out}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in: {err}");
+    }
+}

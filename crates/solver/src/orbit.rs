@@ -26,6 +26,7 @@ use faer::Mat;
 
 use crate::integrate::{AnyStepper, Method, Settings, Stats, Stepper, StopReason};
 use crate::lyapunov::{Variational, MAX_DIM};
+use crate::model::bevel::BevelGear;
 use crate::model::Model;
 
 /// Largest number of forcing periods [`Shooting::refine`] takes (its Newton system has
@@ -272,7 +273,7 @@ impl Shooting {
         if settings.max_iterations == 0 {
             return Err(OrbitError::Settings("max_iterations must be positive"));
         }
-        if !(settings.state_bound > 0.0) {
+        if settings.state_bound.is_nan() || settings.state_bound <= 0.0 {
             return Err(OrbitError::Settings("state_bound must be positive"));
         }
         let vdim = dim * (1 + dim);
@@ -394,6 +395,19 @@ impl Shooting {
             std::mem::swap(&mut state, &mut next);
         }
         Ok((state, total))
+    }
+
+    /// [`Shooting::refine`] on the bevel gear pair, compiled once in this crate (callers in
+    /// other crates do not compile the variational step loops again).
+    #[inline(never)]
+    pub fn refine_bevel(
+        &mut self,
+        model: &BevelGear,
+        t0: f64,
+        guess: &[f64],
+        period: usize,
+    ) -> Result<Orbit, OrbitError> {
+        self.refine(model, t0, guess, period)
     }
 
     /// Refine a period-`period` orbit from `guess`, a state near the orbit at time `t0` (for a

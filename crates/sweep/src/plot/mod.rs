@@ -8,9 +8,11 @@
 //! - [`bifurcation`]: Poincaré x_n against the swept parameter, with a regime strip.
 //! - [`regime_map`]: categorical heat maps (regime with period, contact label) for 2-D sweeps.
 //! - [`point_figure`]: the paper's per-point panels and the support displacements.
+//! - [`floquet`]: a periodic orbit's Floquet multipliers with the unit circle, and its phase plane.
 //! - [`html`]: the one-page static HTML report.
 
 pub mod bifurcation;
+pub mod floquet;
 pub mod html;
 pub mod point_figure;
 pub mod regime_map;
@@ -27,6 +29,7 @@ pub use bifurcation::{
     render_bifurcation, write_bifurcation, BifurcationColumn, BifurcationLayout, BifurcationPlot,
     Branch,
 };
+pub use floquet::{render_floquet_figure, write_floquet_figure, FloquetFigure, FloquetLayout};
 pub use html::{render_html, write_html, HtmlReport, ImageSource, ReportFigure, Table};
 pub use point_figure::{
     render_point_figure, render_support_figure, write_point_figure, write_support_figure,
