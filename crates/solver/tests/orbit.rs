@@ -208,7 +208,7 @@ fn bevel_linear_limit_multipliers_are_exp_lambda_t() {
     assert!(orbit.converged(), "{:?}", orbit.status);
     assert_eq!(orbit.multipliers.len(), DIM);
     // Every computed multiplier has an analytic partner, and the partners are all used.
-    let mut used = vec![false; DIM];
+    let mut used = [false; DIM];
     for &(re, im) in &orbit.multipliers {
         let (k, d) = want
             .iter()
