@@ -1,7 +1,8 @@
 //! This core's measured floating-point peak, the denominator of the arithmetic floor
-//! (docs/performance.md, section 3): independent chains of fused multiply-adds, and of separate
-//! multiplies and adds (what the step loop does: Rust never contracts `a·b + c`, which keeps
-//! every result bit-identical across kernel copies), at each register width.
+//! (docs/performance.md, section 3): independent chains of fused multiply-adds (what the step
+//! loops' explicit `mul_add`s compile to), and of separate multiplies and adds (what code
+//! without them gets: Rust never contracts `a·b + c`, which keeps every result bit-identical
+//! across kernel copies), at each register width.
 //!
 //! Why measure instead of taking the data sheet: a virtual core may not run two 512-bit FMA
 //! units at full clock, and the floor should be what this core can do.
