@@ -24,7 +24,7 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Issue 2: DOP853 and RK4 with a small fixed step agree on the Poincaré points of the
+/// DOP853 and RK4 with a small fixed step agree on the Poincaré points of the
 /// dead-zone and polynomial models at ω_h = 1.5 to 1e-8. Two methods of different order and
 /// step control agreeing is the check; RK4's error at h = T/4000 is ~1e-11 here.
 #[test]
@@ -56,7 +56,7 @@ fn dop853_and_rk4_agree_on_poincare_points() {
     }
 }
 
-/// Issue 2: on the dead-zone model, with event location the error of the Poincaré point tracks
+/// on the dead-zone model, with event location the error of the Poincaré point tracks
 /// the tolerance (what local error control promises when the method keeps its order): over six
 /// decades of tolerance the log-log slope is 1 and err/tol stays within a factor of 3. Without
 /// event location, steps that straddle a kink lose the method's order and the controller cannot
@@ -131,7 +131,7 @@ fn event_location_keeps_high_order_on_the_dead_zone() {
     );
 }
 
-/// Issue 6: DOP853's AVX2 copy of the step loop gives the same numbers as the baseline x86-64
+/// DOP853's AVX2 copy of the step loop gives the same numbers as the baseline x86-64
 /// copy, bit for bit. Rust never fuses `a·b + c` on its own, so the wider packing changes no
 /// rounding, and the fused multiply-adds the code asks for (`mul_add`: the stage sums, the
 /// model's support accelerations and polynomials) are one instruction in the AVX2 copy and an

@@ -56,7 +56,7 @@ fn a_passing_point_passes() {
     );
 }
 
-/// Issue 9: `check` fails, with a clear message, when a preset value is altered on purpose: the
+/// `check` fails, with a clear message, when a preset value is altered on purpose: the
 /// paper's period-8 point at ω_h = 1.96 run with a wider half backlash no longer is period-8, and
 /// the table says what was expected and what came out.
 #[test]
@@ -137,7 +137,7 @@ fn bad_regression_specs_name_the_field() {
     }
 }
 
-/// Issue 9: the paper's five points keep their labels under DOP853 at two tolerances, fixed-step
+/// the paper's five points keep their labels under DOP853 at two tolerances, fixed-step
 /// RK4 at a fine step and the BDF method — the labels are the dynamics', not one integrator's.
 #[test]
 fn paper_labels_agree_across_integrators() {
