@@ -9,11 +9,10 @@
 
 use std::path::Path;
 
-use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::point_figure::PanelLayout;
+use super::point_figure::{layout_of, titled, PanelLayout};
 use super::{
     colour, drawing, finite_range, font_px, padded, Figure, PixelRect, PlotError, Raster, Target,
 };
@@ -97,8 +96,6 @@ const SECTION_RADIUS: i32 = 4;
 /// Phase curves beyond this many samples are thinned by a stride, so SVG output stays small.
 const MAX_PHASE_SAMPLES: usize = 20_000;
 
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-
 fn check_finite(what: &str, pts: &[(f64, f64)]) -> Result<(), PlotError> {
     if let Some((i, p)) = pts
         .iter()
@@ -120,33 +117,6 @@ fn modulus_text(m: f64) -> String {
         format!("{m:.3e}")
     } else {
         format!("{m:.3}")
-    }
-}
-
-/// The figure caption across the top; returns the area below it.
-fn titled<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    fs: f64,
-) -> Result<DrawingArea<DB, Shift>, PlotError> {
-    root.fill(&WHITE).map_err(drawing)?;
-    let inner = root.margin(8, 0, 0, 0);
-    inner
-        .titled(title, ("sans-serif", fs * 1.3))
-        .map_err(drawing)
-}
-
-fn layout_of<DB: DrawingBackend>(
-    name: &'static str,
-    chart: &Chart<'_, DB>,
-    xr: (f64, f64),
-    yr: (f64, f64),
-) -> PanelLayout {
-    PanelLayout {
-        name,
-        plot_area: PixelRect::from_area(chart.plotting_area()),
-        x_range: xr,
-        y_range: yr,
     }
 }
 

@@ -219,7 +219,7 @@ fn panel<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
-fn layout_of<DB: DrawingBackend>(
+pub(super) fn layout_of<DB: DrawingBackend>(
     name: &'static str,
     chart: &Chart<'_, DB>,
     xr: (f64, f64),
@@ -266,7 +266,7 @@ fn dashed<DB: DrawingBackend>(
 }
 
 /// The figure title across the top; returns the area below it.
-fn titled<DB: DrawingBackend>(
+pub(super) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
     fs: f64,
