@@ -413,3 +413,33 @@ fn failures_are_statuses_or_errors() {
         orbit.status
     );
 }
+
+/// Stability from the multipliers against a second method, direct simulation. At ω_h = 2.5 the
+/// response from rest is chaotic, yet shooting from its last Poincaré point finds a period-1
+/// orbit with every multiplier inside the unit circle: a stable orbit coexisting with the chaotic
+/// attractor. A start 1e-3 away from it must then return to it, its distance shrinking per period
+/// like max |μ| (0.975: about 3e-6 of the start after 500 periods).
+#[test]
+fn stable_orbit_in_the_chaotic_range_attracts_a_perturbed_start() {
+    let g = gear("paper", 2.5);
+    let settings = AnalysisSettings::default();
+    let mut a = Analyzer::new(&settings, &Settings::default(), DIM, g.n_events()).unwrap();
+    let r = a.analyze(&g, &[0.0; DIM]);
+    assert_eq!(r.regime, Regime::Chaotic, "{:?}", r.note);
+    let n = r.poincare.len() / DIM;
+    let y = r.poincare[(n - 1) * DIM..].to_vec();
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+    let orbit = sh.refine(&g, 0.0, &y, 1).unwrap();
+    assert!(orbit.converged(), "{:?}", orbit.status);
+    assert!(orbit.stable(), "max |μ| = {}", orbit.max_multiplier());
+    let p = orbit.point(0).to_vec();
+    let start: Vec<f64> = p.iter().map(|v| v + 1e-3).collect();
+    let d0 = rel_diff(&start, &p);
+    let end = map(&g, 0.0, &start, 500);
+    let d = rel_diff(&end, &p);
+    let predicted = d0 * orbit.max_multiplier().powi(500);
+    assert!(
+        d < 100.0 * predicted && d < 1e-4,
+        "after 500 periods {d:e} from the orbit (started {d0:e}, predicted ~{predicted:e})"
+    );
+}
