@@ -13,6 +13,8 @@
 //!   It owns all its scratch: build one per thread and reuse it.
 //! - [`batch::LaneAnalyzer`] does the same for 8 points at once, one per SIMD lane, with the same
 //!   numbers.
+//! - [`orbit::Shooting`] refines a periodic orbit of a forced model by multiple shooting and
+//!   returns an [`orbit::Orbit`] with its Floquet multipliers and stability.
 //!
 //! ```
 //! use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
