@@ -547,6 +547,131 @@ impl Shooting {
     }
 }
 
+/// Checks a periodic label against the orbit itself. A point `report` labels periodic (with
+/// period `p`, its Poincaré points at τ = kT from τ = 0) gets its orbit refined by shooting from
+/// its last Poincaré point, and `floquet_max` and `orbit_residual` set:
+///
+/// - confirmed: the refinement converges to a stable orbit within [`VERIFY_DISTANCE`] (relative)
+///   of the recorded point;
+/// - revised: the refined orbit repeats after `q < p` periods (its points `0` and `q` agree to
+///   [`VERIFY_REPEAT`]): a period detector with a fixed threshold reads lag `2q` where a
+///   multiplier near −1 makes the approach slow. The period becomes `q`, with the `q`-orbit's own
+///   multipliers, and a note says so;
+/// - not confirmed (no convergence, an unstable orbit, or one away from the record): the period
+///   stays and a note says why.
+///
+/// Other reports are left as they are.
+pub fn verify_periodic<M: Model + ?Sized>(
+    shooting: &mut Shooting,
+    model: &M,
+    report: &mut crate::report::PointReport,
+) {
+    let (crate::report::Regime::Periodic, Some(p)) = (report.regime, report.period) else {
+        return;
+    };
+    let n = report.dim;
+    let points = report.poincare.len() / n.max(1);
+    if points == 0 || p as usize > MAX_PERIOD {
+        return;
+    }
+    let guess = report.poincare[(points - 1) * n..points * n].to_vec();
+    let mut orbit = match shooting.refine(model, 0.0, &guess, p as usize) {
+        Ok(o) => o,
+        Err(e) => {
+            add_note(report, format!("orbit not refined: {e}"));
+            return;
+        }
+    };
+    if orbit.converged() {
+        if let Some(q) = minimal_period(&orbit) {
+            if let Ok(o) = shooting.refine(model, 0.0, orbit.point(0), q) {
+                if o.converged() {
+                    add_note(
+                        report,
+                        format!("period {p} revised to {q}: the refined orbit repeats after {q}"),
+                    );
+                    report.period = Some(q as u32);
+                    orbit = o;
+                }
+            }
+        }
+    }
+    let p = orbit.period;
+    report.orbit_residual = orbit.residual.is_finite().then_some(orbit.residual);
+    let max = orbit.max_multiplier();
+    report.floquet_max = max.is_finite().then_some(max);
+    let scale = guess.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    let away = guess
+        .iter()
+        .zip(orbit.point(0))
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+        / scale;
+    if !orbit.converged() {
+        add_note(
+            report,
+            format!(
+                "period {p} not confirmed: shooting {} (residual {:.1e})",
+                orbit.status.name(),
+                orbit.residual
+            ),
+        );
+    } else if !orbit.stable() {
+        add_note(
+            report,
+            format!("period {p} not confirmed: the refined orbit is unstable (max |μ| = {max:.4})"),
+        );
+    } else if away > VERIFY_DISTANCE {
+        add_note(
+            report,
+            format!(
+                "period {p} not confirmed: shooting converged to an orbit {away:.1e} (relative) \
+                 from the recorded one"
+            ),
+        );
+    }
+}
+
+/// [`verify_periodic`] for the bevel pair, compiled once here (like [`Shooting::refine_bevel`]).
+#[inline(never)]
+pub fn verify_periodic_bevel(
+    shooting: &mut Shooting,
+    model: &BevelGear,
+    report: &mut crate::report::PointReport,
+) {
+    verify_periodic(shooting, model, report)
+}
+
+/// How far (relative, max norm) a refined orbit may lie from the recorded Poincaré point and
+/// still be the attractor the record saw: a settled record repeats to far better than this,
+/// another orbit of the same period is far further away.
+pub const VERIFY_DISTANCE: f64 = 1e-4;
+
+/// Two points of a converged orbit closer than this (relative, max norm) are the same point:
+/// the orbit's points are accurate to about its residual (≤ 1e-10), while distinct points of a
+/// period-doubled orbit separate like the square root of the distance from the doubling.
+pub const VERIFY_REPEAT: f64 = 1e-8;
+
+/// The smallest `q < period` dividing it after which the orbit's points repeat, if any.
+fn minimal_period(orbit: &Orbit) -> Option<usize> {
+    let p = orbit.period;
+    let y0 = orbit.point(0);
+    let scale = y0.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    (1..p).filter(|q| p.is_multiple_of(*q)).find(|&q| {
+        orbit
+            .point(q)
+            .iter()
+            .zip(y0)
+            .all(|(a, b)| (a - b).abs() <= VERIFY_REPEAT * scale)
+    })
+}
+
+fn add_note(report: &mut crate::report::PointReport, note: String) {
+    report.note = Some(match report.note.take() {
+        Some(n) => format!("{n}; {note}"),
+        None => note,
+    });
+}
+
 /// `F_k = P(y_k) − y_{k+1 mod p}` into `f`; returns the relative residual
 /// `max |F|∞ / max(1, max |y|∞)`.
 fn residual(points: &[f64], images: &[f64], n: usize, p: usize, f: &mut [f64]) -> f64 {

@@ -120,6 +120,11 @@ pub struct PointReport {
     pub stats: Stats,
     /// A human-readable reason when the regime is `unbounded` or `unconverged`.
     pub note: Option<String>,
+    /// For a periodic point whose orbit was refined by shooting
+    /// ([`crate::orbit::verify_periodic_bevel`]): the largest Floquet multiplier modulus, and
+    /// the relative residual of the refined orbit. `None` when not refined.
+    pub floquet_max: Option<f64>,
+    pub orbit_residual: Option<f64>,
 }
 
 impl PointReport {
@@ -144,6 +149,8 @@ impl PointReport {
             final_state: y0.to_vec(),
             stats: Stats::default(),
             note: None,
+            floquet_max: None,
+            orbit_residual: None,
         }
     }
 }

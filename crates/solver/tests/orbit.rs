@@ -443,3 +443,92 @@ fn stable_orbit_in_the_chaotic_range_attracts_a_perturbed_start() {
         "after 500 periods {d:e} from the orbit (started {d0:e}, predicted ~{predicted:e})"
     );
 }
+
+/// The orbit check of periodic labels (`verify_periodic_bevel`): the paper's period-1 and
+/// period-8 points are confirmed (converged, stable, on the record); a period-1 attractor
+/// labelled period 2, as a detector reading lag 2 would, is revised to 1 with the period-1
+/// orbit's own multipliers; the chaotic point at 2.5 labelled period 1 is not confirmed, since
+/// shooting from its record converges to the stable period-1 orbit far from it.
+#[test]
+fn verified_labels_confirm_revise_or_flag() {
+    use gearsweep_solver::orbit::verify_periodic_bevel;
+    let settings = AnalysisSettings::default();
+    for (omega, p) in [(1.5, 1), (1.96, 8)] {
+        let g = gear("paper", omega);
+        let mut a = Analyzer::new(&settings, &Settings::default(), DIM, g.n_events()).unwrap();
+        let mut r = a.analyze(&g, &[0.0; DIM]);
+        assert_eq!(r.period, Some(p));
+        let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+        verify_periodic_bevel(&mut sh, &g, &mut r);
+        assert_eq!(r.period, Some(p), "{:?}", r.note);
+        assert!(r.floquet_max.unwrap() < 1.0 && r.orbit_residual.unwrap() <= 1e-10);
+        assert!(r.note.is_none(), "{:?}", r.note);
+
+        if p == 1 {
+            let mut wrong = r.clone();
+            wrong.period = Some(2);
+            wrong.floquet_max = None;
+            verify_periodic_bevel(&mut sh, &g, &mut wrong);
+            assert_eq!(wrong.period, Some(1), "{:?}", wrong.note);
+            assert!(wrong.note.as_deref().unwrap().contains("revised to 1"));
+            assert!((wrong.floquet_max.unwrap() - r.floquet_max.unwrap()).abs() < 1e-9);
+        }
+    }
+    let g = gear("paper", 2.5);
+    let mut a = Analyzer::new(&settings, &Settings::default(), DIM, g.n_events()).unwrap();
+    let mut r = a.analyze(&g, &[0.0; DIM]);
+    assert_eq!(r.regime, Regime::Chaotic);
+    r.regime = Regime::Periodic;
+    r.period = Some(1);
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, g.n_events()).unwrap();
+    verify_periodic_bevel(&mut sh, &g, &mut r);
+    assert!(
+        r.note.as_deref().unwrap_or("").contains("not confirmed"),
+        "{:?}",
+        r.note
+    );
+}
+
+/// Near a period doubling the surviving period-1 orbit has a multiplier near −1, its record
+/// alternates slowly, and a fixed-threshold detector can read period 2. On the two-well Duffing
+/// oscillator (period 1 at γ = 0.20, period 2 at 0.28: Jordan & Smith) the doubling is located by
+/// following the period-1 orbit in γ until its most negative multiplier passes −1; just before
+/// it, a record labelled period 2 is revised to the orbit's true period 1.
+#[test]
+fn near_a_doubling_the_verified_period_is_p() {
+    let mut sh = Shooting::new(&OrbitSettings::default(), 2, 0).unwrap();
+    let m0 = Duffing::jordan_smith(0.20);
+    let settings = AnalysisSettings::default();
+    let mut a = Analyzer::new(&settings, &Settings::default(), 2, 0).unwrap();
+    let r0 = a.analyze(&m0, &[1.0, 0.0]);
+    assert_eq!(r0.period, Some(1));
+    let mut y = r0.poincare[r0.poincare.len() - 2..].to_vec();
+    let mut last_stable = None;
+    let mut gamma = 0.20;
+    while gamma < 0.30 {
+        let o = sh
+            .refine(&Duffing::jordan_smith(gamma), 0.0, &y, 1)
+            .unwrap();
+        assert!(o.converged(), "γ = {gamma}: {:?}", o.status);
+        let most_negative = o.multipliers.iter().map(|m| m.0).fold(f64::MAX, f64::min);
+        if most_negative < -1.0 {
+            break;
+        }
+        y = o.point(0).to_vec();
+        last_stable = Some((gamma, y.clone(), most_negative));
+        gamma += 0.0025;
+    }
+    let (gamma, y, mu) = last_stable.expect("stable below the doubling");
+    assert!(gamma > 0.2 && gamma < 0.28, "doubling near γ = {gamma}");
+    assert!(mu < -0.8, "a multiplier near −1 before the doubling: {mu}");
+    // A record on that orbit, labelled period 2.
+    let m = Duffing::jordan_smith(gamma);
+    let mut record = y.clone();
+    record.extend(map(&m, 0.0, &y, 1));
+    let mut report = gearsweep_solver::report::PointReport::starting(2, &y);
+    report.regime = Regime::Periodic;
+    report.period = Some(2);
+    report.poincare = record;
+    gearsweep_solver::orbit::verify_periodic(&mut sh, &m, &mut report);
+    assert_eq!(report.period, Some(1), "{:?}", report.note);
+}

@@ -983,6 +983,8 @@ mod tests {
                 final_state: y0.iter().map(|y| y / 2.0 + p.omega_h).collect(),
                 stats: Stats::default(),
                 note: None,
+                floquet_max: None,
+                orbit_residual: None,
             })
         }
         fn reset(&mut self) {}

@@ -23,7 +23,7 @@ use crate::execute::{run_chain, ChainRun};
 use crate::output::Status;
 use crate::plan::Plan;
 use crate::progress::Progress;
-use crate::solver::AnalyzerSolver;
+use crate::solver::{AnalyzerSolver, OrbitCheck};
 
 /// Test hook: the batch panics whenever it is handed a point whose ω_h has these bits
 /// (`u64::MAX`, a NaN no plan produces: never), to exercise the recovery in [`work`];
@@ -70,6 +70,9 @@ impl<'a> Queue<'a> {
 struct Feeder<'q, 'a> {
     queue: &'q Queue<'a>,
     chains: Vec<Option<ChainRun<'a>>>,
+    /// The model of the point each slot holds, for the orbit check of its report.
+    models: Vec<Option<BevelGear>>,
+    orbits: OrbitCheck,
     error: Option<SweepError>,
 }
 
@@ -118,7 +121,10 @@ impl PointSource for Feeder<'_, '_> {
                         );
                     }
                     match BevelGear::new(&params) {
-                        Ok(gear) => return Some((gear, y0)),
+                        Ok(gear) => {
+                            self.models[slot] = Some(gear.clone());
+                            return Some((gear, y0));
+                        }
                         Err(e) => {
                             let why = Some(e.to_string());
                             let progress = self.queue.progress;
@@ -133,7 +139,10 @@ impl PointSource for Feeder<'_, '_> {
         }
     }
 
-    fn finished(&mut self, slot: usize, report: PointReport) {
+    fn finished(&mut self, slot: usize, mut report: PointReport) {
+        if let Some(model) = self.models[slot].take() {
+            self.orbits.verify(&model, &mut report);
+        }
         if let Some(chain) = self.chains[slot].as_mut() {
             let why = report.note.clone();
             let status = Status::of_regime(report.regime);
@@ -155,6 +164,8 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
     let mut feeder = Feeder {
         queue,
         chains: (0..POINTS).map(|_| None).collect(),
+        models: (0..POINTS).map(|_| None).collect(),
+        orbits: OrbitCheck::default(),
         error: None,
     };
     let mut analyzer = LaneAnalyzer::new(&plan.analysis, &plan.integrator)

@@ -12,6 +12,7 @@
 //! | `omega_h`, `rpm`, `mesh_hz` | f64 | physical runs only (`[physical]`): meshing frequency ω_h, pinion speed n_1 [rpm] and mesh frequency [Hz] at this point; a speed that is an axis is not repeated |
 //! | `regime` | utf8, null | `periodic`, `quasi-periodic`, `chaotic`, `unbounded`, `unconverged`; null when not analysed |
 //! | `period` | u32, null | period in forcing periods when periodic |
+//! | `floquet_max`, `orbit_residual` | f64, null | for a periodic row, its orbit refined by shooting: the largest Floquet multiplier modulus (< 1: stable) and the relative residual (≤ 1e-10 when converged); a period that the orbit does not confirm says so in `note` |
 //! | `lyapunov_max`, `lyapunov_error` | f64, null | largest exponent per unit τ and its error; null when not computed |
 //! | `transient_periods` | u32, null | forcing periods integrated before recording |
 //! | `settled` | bool, null | whether the stroboscopic sequence settled within the budget |
@@ -241,6 +242,8 @@ impl Layout {
         r.extend(speed_fields());
         r.push(Field::new("regime", DataType::Utf8, true));
         r.push(Field::new("period", DataType::UInt32, true));
+        r.push(f64n("floquet_max"));
+        r.push(f64n("orbit_residual"));
         r.push(f64n("lyapunov_max"));
         r.push(f64n("lyapunov_error"));
         r.push(Field::new("transient_periods", DataType::UInt32, true));
@@ -322,6 +325,8 @@ impl Layout {
         let mut speed = self.speed_builders(n);
         let mut regime = StringBuilder::new();
         let mut period = UInt32Builder::with_capacity(n);
+        let mut floquet = Float64Builder::with_capacity(n);
+        let mut orbit_res = Float64Builder::with_capacity(n);
         let mut lyap = Float64Builder::with_capacity(n);
         let mut lyap_err = Float64Builder::with_capacity(n);
         let mut transient = UInt32Builder::with_capacity(n);
@@ -357,6 +362,8 @@ impl Layout {
                 Some(r) => {
                     regime.append_value(r.regime.as_str());
                     period.append_option(r.period);
+                    floquet.append_option(r.floquet_max);
+                    orbit_res.append_option(r.orbit_residual);
                     lyap.append_option(finite(r.lyapunov_max));
                     lyap_err.append_option(finite(r.lyapunov_error));
                     transient.append_value(r.transient_periods);
@@ -387,6 +394,8 @@ impl Layout {
                 None => {
                     regime.append_null();
                     period.append_null();
+                    floquet.append_null();
+                    orbit_res.append_null();
                     lyap.append_null();
                     lyap_err.append_null();
                     transient.append_null();
@@ -407,6 +416,8 @@ impl Layout {
         cols.extend(speed.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
         cols.push(Arc::new(regime.finish()));
         cols.push(Arc::new(period.finish()));
+        cols.push(Arc::new(floquet.finish()));
+        cols.push(Arc::new(orbit_res.finish()));
         cols.push(Arc::new(lyap.finish()));
         cols.push(Arc::new(lyap_err.finish()));
         cols.push(Arc::new(transient.finish()));

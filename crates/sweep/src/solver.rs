@@ -5,6 +5,7 @@ use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::BevelParams;
 use gearsweep_solver::model::Model;
+use gearsweep_solver::orbit::{verify_periodic_bevel, OrbitSettings, Shooting};
 use gearsweep_solver::report::PointReport;
 
 use crate::plan::Plan;
@@ -23,6 +24,30 @@ pub(crate) struct AnalyzerSolver {
     integrator: gearsweep_solver::integrate::Settings,
     /// The analyzer and the (dim, n_events) it was built for.
     analyzer: Option<(usize, usize, Analyzer)>,
+    orbits: OrbitCheck,
+}
+
+/// Periodic labels checked against their refined orbits (`floquet_max`, `orbit_residual`), the
+/// one place both the point-by-point and the batched path do it, after the analysis; its
+/// shooting scratch is kept per worker.
+#[derive(Default)]
+pub(crate) struct OrbitCheck {
+    /// The shooting scratch and the number of events it was built for.
+    shooting: Option<(usize, Shooting)>,
+}
+
+impl OrbitCheck {
+    pub(crate) fn verify(&mut self, model: &BevelGear, report: &mut PointReport) {
+        let n_events = model.n_events();
+        if !matches!(&self.shooting, Some((e, _)) if *e == n_events) {
+            match Shooting::new(&OrbitSettings::default(), model.dim(), n_events) {
+                Ok(s) => self.shooting = Some((n_events, s)),
+                Err(_) => return,
+            }
+        }
+        let (_, shooting) = self.shooting.as_mut().expect("built above");
+        verify_periodic_bevel(shooting, model, report);
+    }
 }
 
 impl AnalyzerSolver {
@@ -31,6 +56,7 @@ impl AnalyzerSolver {
             settings: plan.analysis,
             integrator: plan.integrator,
             analyzer: None,
+            orbits: OrbitCheck::default(),
         }
     }
 }
@@ -49,10 +75,13 @@ impl PointSolver for AnalyzerSolver {
             self.analyzer = Some((dim, n_events, a));
         }
         let (_, _, analyzer) = self.analyzer.as_mut().expect("built above");
-        Ok(analyzer.analyze_bevel(&model, y0))
+        let mut report = analyzer.analyze_bevel(&model, y0);
+        self.orbits.verify(&model, &mut report);
+        Ok(report)
     }
 
     fn reset(&mut self) {
         self.analyzer = None;
+        self.orbits = OrbitCheck::default();
     }
 }

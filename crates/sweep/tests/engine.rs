@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use gearsweep_solver::classify::Analyzer;
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::Model;
+use gearsweep_solver::orbit::{verify_periodic_bevel, OrbitSettings, Shooting};
 use gearsweep_solver::report::PointReport;
 use gearsweep_sweep::arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array};
 use gearsweep_sweep::arrow::record_batch::RecordBatch;
@@ -170,6 +171,8 @@ fn parquet_rows_equal_direct_analyzer_calls() {
     let drive = col::<Float64Array>(&r, "contact_drive");
     let peak1 = col::<Float64Array>(&r, "peak1_freq");
     let lyap = col::<Float64Array>(&r, "lyapunov_max");
+    let floquet = col::<Float64Array>(&r, "floquet_max");
+    let residual = col::<Float64Array>(&r, "orbit_residual");
     // The budgets are big enough for classified rows, so the comparison covers real results.
     assert!(
         expect.iter().any(|(x, _)| x.regime.as_str() == "periodic"),
@@ -197,6 +200,20 @@ fn parquet_rows_equal_direct_analyzer_calls() {
         }
         if let Some(c) = rep.contact {
             assert_eq!(drive.value(i).to_bits(), c.drive.to_bits());
+        }
+        // Periodic rows carry their refined orbit: the same numbers as shooting called directly.
+        let mut checked = (*rep).clone();
+        let g = BevelGear::new(&p.params_at(if i < 3 { i } else { 5 - i }).unwrap()).unwrap();
+        let mut sh = Shooting::new(&OrbitSettings::default(), g.dim(), g.n_events()).unwrap();
+        verify_periodic_bevel(&mut sh, &g, &mut checked);
+        assert_eq!(floquet.is_null(i), checked.floquet_max.is_none(), "row {i}");
+        if let Some(f) = checked.floquet_max {
+            assert_eq!(floquet.value(i).to_bits(), f.to_bits(), "row {i}");
+            assert_eq!(
+                residual.value(i).to_bits(),
+                checked.orbit_residual.unwrap().to_bits()
+            );
+            assert!(f < 1.0 && residual.value(i) <= 1e-10, "row {i}: {f}");
         }
         if let Some(pk) = rep.spectral_peaks.first() {
             assert_eq!(peak1.value(i).to_bits(), pk.frequency.to_bits());

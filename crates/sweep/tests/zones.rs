@@ -51,6 +51,8 @@ fn report(regime: Regime, period: Option<u32>, contact: Option<ContactLabel>) ->
         final_state: vec![0.0; 14],
         stats: Stats::default(),
         note: None,
+        floquet_max: None,
+        orbit_residual: None,
     }
 }
 
