@@ -9,6 +9,7 @@ use gearsweep_solver::integrate::{AnyStepper, Method, Settings, Stepper};
 use gearsweep_solver::model::bevel::{BevelGear, DIM, STATE_NAMES, VN, XN};
 use gearsweep_solver::model::params::{Backlash, BevelParams, NAMES, PRESETS};
 use gearsweep_solver::model::Model;
+use gearsweep_solver::orbit::{verify_periodic_bevel, OrbitSettings, Shooting};
 use gearsweep_solver::report::PointReport;
 use gearsweep_solver::section::{Strobe, TimeSeries};
 use gearsweep_solver::spectrum::Spectrum;
@@ -148,7 +149,12 @@ pub fn run(a: &PointArgs) -> Result<ExitCode> {
     }
     let mut analyzer = Analyzer::new(&analysis, &settings, DIM, gear.n_events())?;
     let start = Instant::now();
-    let report = analyzer.analyze_bevel(&gear, &[0.0; DIM]);
+    let mut report = analyzer.analyze_bevel(&gear, &[0.0; DIM]);
+    // A periodic label is checked against its refined orbit, as in every sweep.
+    if report.regime == gearsweep_solver::report::Regime::Periodic {
+        let mut shooting = Shooting::new(&OrbitSettings::default(), DIM, gear.n_events())?;
+        verify_periodic_bevel(&mut shooting, &gear, &mut report);
+    }
     let elapsed = start.elapsed().as_secs_f64();
 
     // The fit range only matters for the polynomial backlash: how much of the recorded motion
@@ -278,6 +284,8 @@ fn json_report(
         "state_names": STATE_NAMES,
         "regime": r.regime.as_str(),
         "period": r.period,
+        "floquet_max": r.floquet_max,
+        "orbit_residual": r.orbit_residual,
         "lyapunov_max": finite(r.lyapunov_max),
         "lyapunov_error": finite(r.lyapunov_error),
         "lyapunov": r.lyapunov_spectrum.as_ref().map(|v| v.iter().map(|&x| finite(x)).collect::<Vec<_>>()),
@@ -332,6 +340,9 @@ fn print_summary(
         p.omega_h, p.backlash, p.b, p.f_pm
     );
     println!("regime:     {label}");
+    if let (Some(m), Some(res)) = (r.floquet_max, r.orbit_residual) {
+        println!("orbit:      max |μ| = {m:.6}, residual {res:.1e} (refined by shooting)");
+    }
     if let Some(n) = &r.note {
         println!("note:       {n}");
     }

@@ -32,6 +32,9 @@ fn point_json_has_the_documented_fields() {
     assert!(pts.iter().all(|p| p.as_array().unwrap().len() == 14));
     assert_eq!(v["regime"], "periodic");
     assert_eq!(v["period"], 1);
+    // The label is backed by the refined orbit: stable, converged.
+    assert!(v["floquet_max"].as_f64().unwrap() < 1.0);
+    assert!(v["orbit_residual"].as_f64().unwrap() <= 1e-10);
     assert!(v["lyapunov_max"].as_f64().unwrap() < 0.0);
     assert!(v["transient_periods"].as_u64().unwrap() > 0);
     assert_eq!(v["contact"]["label"], "no-impact");

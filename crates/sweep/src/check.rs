@@ -368,7 +368,10 @@ pub fn run(
                             gear.n_events(),
                         )
                         .map_err(|e| SweepError::Option(format!("{}: {e}", case.name)))?;
-                        an.analyze_bevel(&gear, &plan.initial_state)
+                        let mut r = an.analyze_bevel(&gear, &plan.initial_state);
+                        // The label a sweep would write: periodic ones checked by shooting.
+                        crate::solver::OrbitCheck::default().verify(&gear, &mut r);
+                        r
                     }
                 };
                 let failures = compare(
