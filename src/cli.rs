@@ -70,8 +70,8 @@ pub enum Command {
     /// multipliers and stability. Starts from the attractor the regular analysis finds from
     /// rest (or from `--guess`); exits 1 when the refinement does not converge.
     #[command(
-        after_help = "Examples: the period-1 orbit of the paper at 1.5, then an unstable \
-                            period-1 orbit inside the chaotic range\n  \
+        after_help = "Examples: the period-1 orbit of the paper at 1.5, then the stable \
+                            period-1 orbit that coexists with the chaos at 2.5\n  \
                             gearsweep orbit --omega 1.5 --plot orbit.png\n  \
                             gearsweep orbit --omega 2.5 --period 1 --json"
     )]
