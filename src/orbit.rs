@@ -14,7 +14,7 @@ use gearsweep_solver::report::Regime;
 use serde_json::{json, Value};
 
 use crate::cli::OrbitArgs;
-use crate::point::parameters;
+use crate::point::{finite, parameters};
 
 /// Where the start of the refinement came from.
 struct Guess {
@@ -52,7 +52,7 @@ pub fn run(a: &OrbitArgs) -> Result<ExitCode> {
     let orbit = shooting.refine_bevel(&gear, 0.0, &guess.state, guess.period)?;
 
     if let Some(path) = &a.plot {
-        plot(path, &gear, &orbit, &a.preset)?;
+        plot(path, &gear, &orbit, &settings, &a.preset)?;
     }
     if a.json {
         let v = json_orbit(&gear, &orbit, &a.preset, &guess.from);
@@ -146,11 +146,16 @@ fn guess_from_file(path: &Path, period: Option<usize>) -> Result<Guess> {
     })
 }
 
-/// x_n and ẋ_n along the orbit, `spp` samples per forcing period, from its first point.
-fn phase_curve(gear: &BevelGear, orbit: &Orbit, spp: usize) -> Vec<(f64, f64)> {
+/// x_n and ẋ_n along the orbit, `spp` samples per forcing period, from its first point, with
+/// the integrator the orbit was refined with.
+fn phase_curve(
+    gear: &BevelGear,
+    orbit: &Orbit,
+    settings: &OrbitSettings,
+    spp: usize,
+) -> Vec<(f64, f64)> {
     let t = orbit.forcing_period;
-    let settings = OrbitSettings::default().integrator;
-    let mut st = AnyStepper::new(&settings, DIM, gear.n_events());
+    let mut st = AnyStepper::new(&settings.integrator, DIM, gear.n_events());
     st.reset(orbit.t0, orbit.point(0));
     let mut out = vec![(orbit.point(0)[XN], orbit.point(0)[VN])];
     let n = spp * orbit.period;
@@ -163,7 +168,13 @@ fn phase_curve(gear: &BevelGear, orbit: &Orbit, spp: usize) -> Vec<(f64, f64)> {
     out
 }
 
-fn plot(path: &Path, gear: &BevelGear, orbit: &Orbit, preset: &str) -> Result<()> {
+fn plot(
+    path: &Path,
+    gear: &BevelGear,
+    orbit: &Orbit,
+    settings: &OrbitSettings,
+    preset: &str,
+) -> Result<()> {
     use gearsweep_sweep::plot::{write_floquet_figure, FloquetFigure};
     let caption = format!(
         "{preset} preset, ω_h = {:.4}: period-{} orbit, {}",
@@ -177,7 +188,7 @@ fn plot(path: &Path, gear: &BevelGear, orbit: &Orbit, preset: &str) -> Result<()
     let fig = FloquetFigure::new(
         &caption,
         orbit.multipliers.clone(),
-        phase_curve(gear, orbit, 200),
+        phase_curve(gear, orbit, settings, 200),
         section,
         orbit.period,
     );
@@ -192,14 +203,6 @@ fn stability_word(o: &Orbit) -> String {
         (true, true, _) => "stable".into(),
         (true, false, Some(k)) => format!("unstable ({} side)", k.name()),
         (true, false, None) => "on the unit circle".into(),
-    }
-}
-
-fn finite(x: f64) -> Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        Value::Null
     }
 }
 

@@ -316,7 +316,7 @@ fn json_report(
 }
 
 /// NaN and infinities are not JSON numbers: they become null.
-fn finite(x: f64) -> Value {
+pub fn finite(x: f64) -> Value {
     if x.is_finite() {
         json!(x)
     } else {

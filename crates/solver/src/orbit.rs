@@ -386,15 +386,13 @@ impl Shooting {
         let n = self.n;
         let mut state = y.to_vec();
         let mut next = vec![0.0; n];
-        let mut total = identity(n);
-        let mut seg = vec![0.0; n * n];
-        for _ in 0..periods {
-            self.segment(model, t0, period, &state, &mut next, &mut seg)
+        let mut jacs = vec![0.0; periods * n * n];
+        for seg in jacs.chunks_exact_mut(n * n) {
+            self.segment(model, t0, period, &state, &mut next, seg)
                 .map_err(|e| OrbitError::Integration(e.0))?;
-            total = matmul(&seg, &total, n);
             std::mem::swap(&mut state, &mut next);
         }
-        Ok((state, total))
+        Ok((state, chain_product(&jacs, n)))
     }
 
     /// [`Shooting::refine`] on the bevel gear pair, compiled once in this crate (callers in
@@ -447,12 +445,11 @@ impl Shooting {
         let mut jacs = vec![0.0; p * n * n];
         orbit.points[..n].copy_from_slice(guess);
         for k in 0..p {
-            let (y, rest) = (orbit.points[k * n..(k + 1) * n].to_vec(), k + 1 < p);
             if let Err(e) = self.segment(
                 model,
                 t0,
                 tf,
-                &y,
+                &orbit.points[k * n..(k + 1) * n],
                 &mut images[k * n..(k + 1) * n],
                 &mut jacs[k * n * n..(k + 1) * n * n],
             ) {
@@ -460,9 +457,8 @@ impl Shooting {
                 orbit.stats = self.stats;
                 return Ok(orbit);
             }
-            if rest {
-                let img = images[k * n..(k + 1) * n].to_vec();
-                orbit.points[(k + 1) * n..(k + 2) * n].copy_from_slice(&img);
+            if k + 1 < p {
+                orbit.points[(k + 1) * n..(k + 2) * n].copy_from_slice(&images[k * n..(k + 1) * n]);
             }
         }
         let mut f = vec![0.0; np];
@@ -498,12 +494,11 @@ impl Shooting {
                 }
                 let mut ok = true;
                 for k in 0..p {
-                    let y = trial[k * n..(k + 1) * n].to_vec();
                     if let Err(e) = self.segment(
                         model,
                         t0,
                         tf,
-                        &y,
+                        &trial[k * n..(k + 1) * n],
                         &mut trial_images[k * n..(k + 1) * n],
                         &mut trial_jacs[k * n * n..(k + 1) * n * n],
                     ) {
@@ -536,10 +531,7 @@ impl Shooting {
         }
 
         // The monodromy of the (last) iterate: DP_{p−1} ⋯ DP_0.
-        let mut total = identity(n);
-        for k in 0..p {
-            total = matmul(&jacs[k * n * n..(k + 1) * n * n], &total, n);
-        }
+        let total = chain_product(&jacs, n);
         orbit.multipliers = floquet_multipliers(&total, n).unwrap_or_default();
         orbit.monodromy = total;
         orbit.stats = self.stats;
@@ -600,7 +592,7 @@ pub fn verify_periodic<M: Model + ?Sized>(
     report.orbit_residual = orbit.residual.is_finite().then_some(orbit.residual);
     let max = orbit.max_multiplier();
     report.floquet_max = max.is_finite().then_some(max);
-    let scale = guess.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    let scale = scale(&guess);
     let away = guess
         .iter()
         .zip(orbit.point(0))
@@ -655,7 +647,7 @@ pub const VERIFY_REPEAT: f64 = 1e-8;
 fn minimal_period(orbit: &Orbit) -> Option<usize> {
     let p = orbit.period;
     let y0 = orbit.point(0);
-    let scale = y0.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    let scale = scale(y0);
     (1..p).filter(|q| p.is_multiple_of(*q)).find(|&q| {
         orbit
             .point(q)
@@ -685,7 +677,7 @@ fn residual(points: &[f64], images: &[f64], n: usize, p: usize, f: &mut [f64]) -
             worst = worst.max(v.abs());
         }
     }
-    let scale = points[..np].iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    let scale = scale(&points[..np]);
     if worst.is_finite() {
         worst / scale
     } else {
@@ -713,6 +705,17 @@ fn newton_step(jacs: &[f64], f: &[f64], n: usize, p: usize) -> Option<Vec<f64>> 
     let x = faer::linalg::solvers::Solve::solve(&lu, &rhs);
     let delta: Vec<f64> = (0..np).map(|i| x[(i, 0)]).collect();
     delta.iter().all(|v| v.is_finite()).then_some(delta)
+}
+
+/// `J_{k−1} ⋯ J_1 J_0` for the row-major `n × n` blocks `J_k` of `jacs`, in order.
+fn chain_product(jacs: &[f64], n: usize) -> Vec<f64> {
+    jacs.chunks_exact(n * n)
+        .fold(identity(n), |total, j| matmul(j, &total, n))
+}
+
+/// `max(1, max |y_i|)`: what the relative measures of this module divide by.
+fn scale(y: &[f64]) -> f64 {
+    y.iter().fold(1.0f64, |m, v| m.max(v.abs()))
 }
 
 fn identity(n: usize) -> Vec<f64> {

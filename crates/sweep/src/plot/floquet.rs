@@ -12,7 +12,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::point_figure::{layout_of, titled, PanelLayout};
+use super::point_figure::{layout_of, panel, titled, PanelLayout};
 use super::{
     colour, drawing, finite_range, font_px, padded, Figure, PixelRect, PlotError, Raster, Target,
 };
@@ -246,25 +246,8 @@ fn phase_panel<DB: DrawingBackend>(
         let r = finite_range(all().map(|p| &p.1)).unwrap_or((-1.0, 1.0));
         padded(r.0, r.1, 0.05)
     };
-    let mut chart = ChartBuilder::on(cell)
-        .caption(format!("orbit, period {period}"), ("sans-serif", fs * 1.05))
-        .margin(8)
-        .x_label_area_size((fs * 2.7) as i32)
-        .y_label_area_size((fs * 4.4) as i32)
-        .build_cartesian_2d(xr.0..xr.1, vr.0..vr.1)
-        .map_err(drawing)?;
-    chart
-        .configure_mesh()
-        .x_desc("x_n")
-        .y_desc("dx_n/dτ")
-        .x_labels(6)
-        .y_labels(6)
-        .label_style(("sans-serif", fs * 0.8))
-        .axis_desc_style(("sans-serif", fs * 0.9))
-        .light_line_style(RGBColor(245, 245, 245))
-        .bold_line_style(RGBColor(225, 225, 225))
-        .draw()
-        .map_err(drawing)?;
+    let caption = format!("orbit, period {period}");
+    let mut chart = panel(cell, &caption, "x_n", "dx_n/dτ", xr, vr, fs)?;
 
     // The closed curve: every stride-th sample, then back to the first.
     let stride = phase.len().div_ceil(MAX_PHASE_SAMPLES).max(1);

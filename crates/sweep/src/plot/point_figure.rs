@@ -188,7 +188,7 @@ fn envelope(x: &[f64], y: &[f64], xr: (f64, f64), columns: usize) -> Vec<(f64, f
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// A framed panel with a caption and axis descriptions.
-fn panel<'a, DB: DrawingBackend>(
+pub(super) fn panel<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
     x_desc: &str,
