@@ -39,6 +39,7 @@
 pub mod batch;
 pub mod classify;
 pub mod contact;
+pub mod continuation;
 pub mod integrate;
 pub mod lyapunov;
 pub mod model;

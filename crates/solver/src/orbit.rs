@@ -243,6 +243,11 @@ pub struct Shooting {
     variational: AnyStepper,
     start: Vec<f64>,
     stats: Stats,
+    /// Dense-output scratch (the state and its tangents) for [`Shooting::track`].
+    dense: Vec<f64>,
+    /// Component whose range over the segments is tracked, if any, and its range so far.
+    track: Option<usize>,
+    range: (f64, f64),
 }
 
 impl std::fmt::Debug for Shooting {
@@ -256,7 +261,7 @@ impl std::fmt::Debug for Shooting {
 }
 
 /// Why one segment's integration failed.
-struct SegmentFailure(String);
+pub(crate) struct SegmentFailure(pub(crate) String);
 
 impl Shooting {
     /// Scratch for models of dimension `dim` with `n_events` switching surfaces.
@@ -283,6 +288,9 @@ impl Shooting {
             variational: AnyStepper::new(&settings.integrator, vdim, n_events),
             start: vec![0.0; vdim],
             stats: Stats::default(),
+            dense: vec![0.0; vdim],
+            track: None,
+            range: (f64::INFINITY, f64::NEG_INFINITY),
         })
     }
 
@@ -315,9 +323,33 @@ impl Shooting {
         Ok(period)
     }
 
+    /// Track the range (min, max) of state component `component` over every segment integrated
+    /// from now on (`None`: stop tracking), as [`Shooting::range`] reports it: the orbit's
+    /// extremes of the mesh displacement, whose crossings of ±b are grazing bifurcations.
+    pub fn track(&mut self, component: Option<usize>) {
+        self.track = component.filter(|&c| c < self.n);
+        self.clear_range();
+    }
+
+    /// The integration counters gathered since the last call (or the last refinement).
+    pub(crate) fn take_stats(&mut self) -> Stats {
+        std::mem::take(&mut self.stats)
+    }
+
+    /// Forget the tracked range.
+    pub fn clear_range(&mut self) {
+        self.range = (f64::INFINITY, f64::NEG_INFINITY);
+    }
+
+    /// The tracked component's (min, max) over the segments since the last
+    /// [`Shooting::clear_range`], located to the dense output's accuracy.
+    pub fn range(&self) -> (f64, f64) {
+        self.range
+    }
+
     /// One forcing period of the map from `(t0, y)` with its Jacobian: `P(y)` into `out` and
     /// `DP(y)` into `jac` (row-major `n × n`).
-    fn segment<M: Model + ?Sized>(
+    pub(crate) fn segment<M: Model + ?Sized>(
         &mut self,
         model: &M,
         t0: f64,
@@ -336,9 +368,18 @@ impl Shooting {
         }
         self.variational.reset(t0, &self.start);
         let system = Variational::new(model, n, n);
-        let reason = self
-            .variational
-            .advance_to(&system, t0 + period, &mut |_| {});
+        let reason = match self.track {
+            None => self
+                .variational
+                .advance_to(&system, t0 + period, &mut |_| {}),
+            Some(c) => {
+                let (range, dense) = (&mut self.range, &mut self.dense);
+                range.0 = range.0.min(y[c]);
+                range.1 = range.1.max(y[c]);
+                self.variational
+                    .advance_to(&system, t0 + period, &mut |d| extremes(d, c, dense, range))
+            }
+        };
         self.stats += self.variational.stats();
         if reason != StopReason::Reached {
             return Err(SegmentFailure(format!(
@@ -689,9 +730,71 @@ fn add_note(report: &mut crate::report::PointReport, note: String) {
     });
 }
 
+/// Widens `range` by component `c`'s extremes over one accepted step: 8 samples of the dense
+/// output, then golden-section search around a sample that beats the range so far (an interior
+/// extremum is then found to the interpolant's accuracy, not the sampling's).
+fn extremes(
+    d: &dyn crate::integrate::DenseOutput,
+    c: usize,
+    y: &mut [f64],
+    range: &mut (f64, f64),
+) {
+    const SAMPLES: usize = 8;
+    let (a, b) = (d.t_start(), d.t_end());
+    let h = (b - a) / SAMPLES as f64;
+    let mut at = |t: f64| {
+        d.eval(t, y);
+        y[c]
+    };
+    let (mut lo, mut hi) = ((f64::INFINITY, a), (f64::NEG_INFINITY, a));
+    for i in 0..=SAMPLES {
+        let t = if i == SAMPLES { b } else { a + h * i as f64 };
+        let v = at(t);
+        if v < lo.0 {
+            lo = (v, t);
+        }
+        if v > hi.0 {
+            hi = (v, t);
+        }
+    }
+    // The step's true extreme lies within the samples' spread of the best sample (the
+    // interpolant is smooth on one step), so only a step whose best sample comes that close to
+    // the range so far can widen it.
+    let spread = hi.0 - lo.0;
+    // sign +1 refines a maximum, −1 a minimum.
+    let mut refine = |(v, t): (f64, f64), sign: f64| -> f64 {
+        let (mut l, mut r) = ((t - h).max(a), (t + h).min(b));
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut x1, mut x2) = (r - g * (r - l), l + g * (r - l));
+        let (mut f1, mut f2) = (sign * at(x1), sign * at(x2));
+        for _ in 0..40 {
+            if f1 > f2 {
+                r = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = r - g * (r - l);
+                f1 = sign * at(x1);
+            } else {
+                l = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = l + g * (r - l);
+                f2 = sign * at(x2);
+            }
+        }
+        (sign * v).max(f1).max(f2) * sign
+    };
+    if hi.0 + spread >= range.1 {
+        range.1 = range.1.max(refine(hi, 1.0));
+    }
+    if lo.0 - spread <= range.0 {
+        range.0 = range.0.min(refine(lo, -1.0));
+    }
+}
+
 /// `F_k = P(y_k) − y_{k+1 mod p}` into `f`; returns the relative residual
 /// `max |F|∞ / max(1, max |y|∞)`.
-fn residual(points: &[f64], images: &[f64], n: usize, p: usize, f: &mut [f64]) -> f64 {
+pub(crate) fn residual(points: &[f64], images: &[f64], n: usize, p: usize, f: &mut [f64]) -> f64 {
     let np = n * p;
     let mut worst: f64 = 0.0;
     for k in 0..p {
@@ -733,13 +836,13 @@ fn newton_step(jacs: &[f64], f: &[f64], n: usize, p: usize) -> Option<Vec<f64>> 
 }
 
 /// `J_{k−1} ⋯ J_1 J_0` for the row-major `n × n` blocks `J_k` of `jacs`, in order.
-fn chain_product(jacs: &[f64], n: usize) -> Vec<f64> {
+pub(crate) fn chain_product(jacs: &[f64], n: usize) -> Vec<f64> {
     jacs.chunks_exact(n * n)
         .fold(identity(n), |total, j| matmul(j, &total, n))
 }
 
 /// `max(1, max |y_i|)`: what the relative measures of this module divide by.
-fn scale(y: &[f64]) -> f64 {
+pub(crate) fn scale(y: &[f64]) -> f64 {
     y.iter().fold(1.0f64, |m, v| m.max(v.abs()))
 }
 

@@ -9,6 +9,7 @@ mod counting_alloc;
 mod analysis;
 mod batch;
 mod bdf;
+mod continuation;
 mod families;
 mod gear_integrators;
 mod integrators;

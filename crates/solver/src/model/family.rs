@@ -19,7 +19,7 @@ use std::fmt::Debug;
 use super::bevel::{BevelGear, STATE_NAMES};
 use super::params::{BevelParams, ParamError, NAMES, PRESETS};
 use super::physical::{Derived, PhysicalGears};
-use super::Model;
+use super::{MeshInfo, Model};
 
 /// A parameter set of one family: values by name, set from text (specs, `--set`) or numbers
 /// (swept axes).
@@ -301,6 +301,59 @@ impl Built {
             Built::Bevel(g) => g.warnings().to_vec(),
             Built::Dyn(_) => Vec::new(),
         }
+    }
+}
+
+/// A built model is a model: each call goes to the bevel pair or the boxed model (one
+/// instantiation of generic code serves every family).
+impl Model for Built {
+    fn dim(&self) -> usize {
+        self.model().dim()
+    }
+    fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
+        match self {
+            Built::Bevel(g) => g.rhs(t, y, dydt),
+            Built::Dyn(m) => m.rhs(t, y, dydt),
+        }
+    }
+    fn rhs_on_sides(&self, t: f64, y: &[f64], sides: &[i8], dydt: &mut [f64]) {
+        match self {
+            Built::Bevel(g) => g.rhs_on_sides(t, y, sides, dydt),
+            Built::Dyn(m) => m.rhs_on_sides(t, y, sides, dydt),
+        }
+    }
+    fn jacobian(&self, t: f64, y: &[f64], jac: &mut [f64]) -> bool {
+        self.model().jacobian(t, y, jac)
+    }
+    fn jacobian_on_sides(&self, t: f64, y: &[f64], sides: &[i8], jac: &mut [f64]) -> bool {
+        self.model().jacobian_on_sides(t, y, sides, jac)
+    }
+    fn rhs_and_tangents(
+        &self,
+        t: f64,
+        y: &[f64],
+        sides: &[i8],
+        v: &[f64],
+        k: usize,
+        dydt: &mut [f64],
+        dv: &mut [f64],
+    ) -> bool {
+        match self {
+            Built::Bevel(g) => g.rhs_and_tangents(t, y, sides, v, k, dydt, dv),
+            Built::Dyn(m) => m.rhs_and_tangents(t, y, sides, v, k, dydt, dv),
+        }
+    }
+    fn forcing_period(&self) -> Option<f64> {
+        self.model().forcing_period()
+    }
+    fn n_events(&self) -> usize {
+        self.model().n_events()
+    }
+    fn events(&self, t: f64, y: &[f64], g: &mut [f64]) {
+        self.model().events(t, y, g)
+    }
+    fn mesh(&self) -> Option<MeshInfo> {
+        self.model().mesh()
     }
 }
 
