@@ -69,10 +69,16 @@ pub struct ContinuationSettings {
     pub locate_tolerance: f64,
     /// Period doublings to follow onto the doubled branch (0: none).
     pub doubling_depth: usize,
+    /// The longest period a branch switched onto may have (the Newton system has
+    /// `dim · period + 1` unknowns, solved densely: its cost grows as the period cubed).
+    pub max_period: usize,
     /// Relative step of the central difference `∂P/∂λ` (times `max(1, |λ|)`).
     pub parameter_step: f64,
     /// Largest angle (radians) between consecutive tangents; a larger turn halves the step.
     pub max_turn: f64,
+    /// A branch whose largest multiplier modulus exceeds this ends there: such orbits are far
+    /// from anything a sweep can see, and following them through a chaotic range costs much.
+    pub max_multiplier: f64,
 }
 
 impl Default for ContinuationSettings {
@@ -82,12 +88,14 @@ impl Default for ContinuationSettings {
             step: 0.005,
             min_step: 1e-7,
             max_step: 0.02,
-            max_points: 4000,
+            max_points: 2000,
             corrector_iterations: 8,
             locate_tolerance: 1e-9,
             doubling_depth: 0,
+            max_period: 32,
             parameter_step: 1e-6,
             max_turn: 0.3,
+            max_multiplier: 1e6,
         }
     }
 }
@@ -197,6 +205,11 @@ pub enum End {
     StepTooSmall(String),
     /// It starts at a period doubling of its parent (the child branch's start side).
     Doubling,
+    /// It came back to its start (or to its start's points shifted by some periods): the
+    /// branch is a closed curve, an isola or a period-doubling bubble.
+    Closed,
+    /// Its largest multiplier passed [`ContinuationSettings::max_multiplier`].
+    Unstable,
 }
 
 impl End {
@@ -207,6 +220,8 @@ impl End {
             End::MaxPoints => "max-points",
             End::StepTooSmall(_) => "step-too-small",
             End::Doubling => "doubling",
+            End::Closed => "closed",
+            End::Unstable => "unstable",
         }
     }
 }
@@ -296,6 +311,9 @@ impl Continuation {
                 "need min_step <= step <= max_step",
             ));
         }
+        if s.max_period == 0 || s.max_period > MAX_PERIOD {
+            return Err(ContinuationError::Settings("max_period must be in 1..=256"));
+        }
         if s.max_points == 0 || s.corrector_iterations == 0 {
             return Err(ContinuationError::Settings(
                 "max_points and corrector_iterations must be positive",
@@ -304,6 +322,11 @@ impl Continuation {
         if !(positive(s.locate_tolerance) && positive(s.parameter_step) && positive(s.max_turn)) {
             return Err(ContinuationError::Settings(
                 "locate_tolerance, parameter_step and max_turn must be positive",
+            ));
+        }
+        if !(s.max_multiplier.is_finite() && s.max_multiplier > 1.0) {
+            return Err(ContinuationError::Settings(
+                "max_multiplier must be finite and > 1",
             ));
         }
         let mut shooting = Shooting::new(&s.orbit, dim, n_events)?;
@@ -340,7 +363,7 @@ impl Continuation {
         if !(lo < hi && start >= lo && start <= hi) {
             return Err(ContinuationError::Range { lo, hi, start });
         }
-        if period == 0 || period > MAX_PERIOD {
+        if period == 0 || period > MAX_PERIOD.min(self.settings.max_period) {
             return Err(OrbitError::Period(period).into());
         }
         let model = build(start).map_err(|message| ContinuationError::Build {
@@ -371,9 +394,14 @@ impl Continuation {
         // (branch index, depth, the located doubling's node, its period) still to switch at.
         let mut pending: Vec<(usize, usize, Node, usize)> = Vec::new();
         let (forward, found_up, end_up) = self.walk(build, node.clone(), 1.0, range, period);
-        let mut back_node = node.clone();
-        back_node.t.iter_mut().for_each(|v| *v = -*v);
-        let (backward, found_down, end_down) = self.walk(build, back_node, -1.0, range, period);
+        // A closed branch is complete after one way round.
+        let (backward, found_down, end_down) = if end_up == End::Closed {
+            (Vec::new(), Vec::new(), End::Closed)
+        } else {
+            let mut back_node = node.clone();
+            back_node.t.iter_mut().for_each(|v| *v = -*v);
+            self.walk(build, back_node, -1.0, range, period)
+        };
         let mut nodes: Vec<Node> = backward.into_iter().rev().collect();
         nodes.push(node);
         nodes.extend(forward);
@@ -388,10 +416,36 @@ impl Continuation {
         }
 
         let mut next = 0;
+        // (period, parameter) of the doublings switched at already.
+        let mut switched: Vec<(usize, f64)> = Vec::new();
         while next < pending.len() {
             let (parent, depth, at, p) = pending[next].clone();
             next += 1;
-            if depth > self.settings.doubling_depth || 2 * p > MAX_PERIOD {
+            if depth > self.settings.doubling_depth || 2 * p > self.settings.max_period {
+                continue;
+            }
+            // A doubled branch already followed may end at this doubling (a bubble: it leaves
+            // the period-p branch at one doubling and rejoins it at another), where it meets
+            // the doubled period-p orbit as a branch point: that branch is this one's.
+            let lambda = at.x[at.x.len() - 1];
+            let near = |l: f64| (l - lambda).abs() <= 1e3 * self.settings.locate_tolerance;
+            if switched.iter().any(|&(q, l)| q == p && near(l)) {
+                continue;
+            }
+            switched.push((p, lambda));
+            let known = branches.iter().position(|b| {
+                b.period == 2 * p
+                    && b.bifurcations
+                        .iter()
+                        .any(|f| f.kind == Kind::BranchPoint && near(f.parameter))
+            });
+            if let Some(k) = known {
+                note_switch(
+                    &mut branches[parent],
+                    &at,
+                    p,
+                    &format!("rejoined by branch {k} (period {})", 2 * p),
+                );
                 continue;
             }
             let child = branches.len();
@@ -698,6 +752,7 @@ impl Continuation {
         p: usize,
     ) -> (Vec<Node>, Vec<(Bifurcation, Option<Node>)>, End) {
         let np = self.n * p;
+        let origin = start.x.clone();
         let mut prev = start;
         let mut ds = self.settings.step;
         let mut nodes = Vec::new();
@@ -736,10 +791,36 @@ impl Continuation {
                 3..=4 => ds,
                 _ => (ds * 0.6).max(self.settings.min_step),
             };
+            let taken = ds;
             nodes.push(node.clone());
+            let m = node.mu.first().map_or(f64::NAN, |&(re, im)| re.hypot(im));
+            if m > self.settings.max_multiplier {
+                break End::Unstable;
+            }
+            if nodes.len() >= 8 && self.closes(&origin, &node.x, p, 0.75 * taken) {
+                break End::Closed;
+            }
             prev = node;
         };
         (nodes, found, end)
+    }
+
+    /// `x` is within `radius` (weighted norm) of `origin` or of `origin` with its points
+    /// shifted by some periods.
+    fn closes(&self, origin: &[f64], x: &[f64], p: usize, radius: f64) -> bool {
+        let n = self.n;
+        let np = n * p;
+        (0..p).any(|k| {
+            let mut d = vec![0.0; np + 1];
+            for j in 0..p {
+                let from = ((j + k) % p) * n;
+                for i in 0..n {
+                    d[j * n + i] = x[j * n + i] - origin[from + i];
+                }
+            }
+            d[np] = x[np] - origin[np];
+            self.dot(p, &d, &d).sqrt() <= radius
+        })
     }
 
     /// The test functions that change sign between `a` and `b`: (kind, which of its functions).
@@ -886,6 +967,10 @@ impl Continuation {
                 "min x_n = −b",
             ][which]
                 .to_string(),
+            // A period-2q branch meets the doubled period-q orbit where that orbit doubles.
+            Kind::BranchPoint if p.is_multiple_of(2) && repeats_after(&best.x[..np], self.n, p / 2) => {
+                format!("the period-{} orbit's doubling", p / 2)
+            }
             _ => String::new(),
         };
         let mut orbit = self.point(&best);
@@ -1007,6 +1092,16 @@ fn note_switch(branch: &mut Branch, at: &Node, p: usize, what: &str) {
     {
         b.detail = what.to_string();
     }
+}
+
+/// The orbit's points repeat after `q` periods (1e-6, relative).
+fn repeats_after(y: &[f64], n: usize, q: usize) -> bool {
+    let size = scale(y);
+    let p = y.len() / n;
+    (0..p).all(|j| {
+        let k = (j + q) % p;
+        (0..n).all(|i| (y[j * n + i] - y[k * n + i]).abs() <= 1e-6 * size)
+    })
 }
 
 /// `Re Π(μ_i − shift)`: `det(M − shift·I)` from the multipliers.

@@ -503,6 +503,12 @@ where
     s.poincare_rows = poincare_rows;
     s.files = files;
     if opts.shard.is_none() {
+        if plan.orbits.is_some() {
+            progress_note(opts, "following the periodic orbits (mode = \"orbits\")");
+            let o = crate::orbits::run(plan, &out, &meta, opts.progress)?;
+            s.files.extend(o.files.iter().cloned());
+            s.orbits = Some(o);
+        }
         s.files.extend(crate::pictures::write_all_or_warn(&out));
     }
     s.elapsed = started.elapsed();

@@ -75,6 +75,7 @@ pub mod error;
 pub mod execute;
 pub mod families;
 mod lanes;
+pub mod orbits;
 pub mod output;
 pub mod plan;
 pub mod plot;

@@ -21,7 +21,7 @@ use std::collections::HashMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 
-use crate::arrow::array::{Array, Float64Array, StringArray, UInt32Array};
+use crate::arrow::array::{Array, BooleanArray, Float64Array, ListArray, StringArray, UInt32Array};
 use crate::arrow::record_batch::RecordBatch;
 use gearsweep_solver::report::{ContactLabel, Regime};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -32,8 +32,8 @@ use crate::output::OpenedFile;
 use crate::plot::html::{write_html, HtmlReport, ImageSource, ReportFigure, Table};
 use crate::plot::{
     render_bifurcation, render_category_map, write_bifurcation, BifurcationColumn,
-    BifurcationLayout, BifurcationPlot, Branch, Category, CategoryGrid, MapLayout, MapPlot,
-    PlotError, Raster, RegimeClass,
+    BifurcationLayout, BifurcationMark, BifurcationPlot, Branch, Category, CategoryGrid, MapLayout,
+    MapPlot, OrbitCurve, PlotError, Raster, RegimeClass,
 };
 use crate::summary::{Interval, RunSummary, SummaryBuilder};
 use crate::zones::{zones, Zone, ZoneError};
@@ -97,6 +97,12 @@ pub struct RunData {
     pub state: String,
     /// The end-of-run summary, rebuilt from the rows.
     pub summary: RunSummary,
+    /// `mode = "orbits"`: the continued branches (`orbits.parquet`) and the located
+    /// bifurcations (`bifurcations.parquet`), in the plotted state; empty otherwise.
+    pub curves: Vec<OrbitCurve>,
+    pub marks: Vec<BifurcationMark>,
+    /// The located bifurcations as report lines, by parameter.
+    pub bifurcation_lines: Vec<String>,
 }
 
 impl RunData {
@@ -190,12 +196,15 @@ impl RunData {
         order.into_iter().map(column).collect()
     }
 
-    /// The diagram of `columns` with this run's labels and backlash lines.
+    /// The diagram of `columns` with this run's labels and backlash lines, and its continued
+    /// branches and bifurcations when it has them.
     pub fn bifurcation_plot<'a>(
-        &self,
+        &'a self,
         columns: &'a [BifurcationColumn<'a>],
     ) -> BifurcationPlot<'a> {
         let mut plot = BifurcationPlot::new(columns);
+        plot.curves = &self.curves;
+        plot.marks = &self.marks;
         plot.title = format!("Bifurcation diagram — {}", self.spec_name());
         plot.x_label = axis_label(self.axes.first().map_or("", String::as_str));
         plot.backlash = self.constant("b");
@@ -562,6 +571,11 @@ pub fn load(dir: &Path) -> Result<RunData, PictureError> {
     if axes.len() == 1 {
         read_xn(&dir.join("poincare.parquet"), &state, &rows, &mut xn)?;
     }
+    let (curves, marks, bifurcation_lines) = if axes.len() == 1 {
+        read_orbits(dir, &axes[0], &state)?
+    } else {
+        Default::default()
+    };
     Ok(RunData {
         dir: dir.to_path_buf(),
         axes,
@@ -570,7 +584,100 @@ pub fn load(dir: &Path) -> Result<RunData, PictureError> {
         xn,
         state,
         summary: summary.finish(),
+        curves,
+        marks,
+        bifurcation_lines,
     })
+}
+
+/// The branches and bifurcations of a `mode = "orbits"` run in `dir`, if it wrote them: the
+/// plotted state `state` at every section point, and one report line per bifurcation.
+#[allow(clippy::type_complexity)]
+fn read_orbits(
+    dir: &Path,
+    axis: &str,
+    state: &str,
+) -> Result<(Vec<OrbitCurve>, Vec<BifurcationMark>, Vec<String>), PictureError> {
+    let (op, bp) = (dir.join("orbits.parquet"), dir.join("bifurcations.parquet"));
+    if !(op.is_file() && bp.is_file()) {
+        return Ok(Default::default());
+    }
+    let file = OpenedFile::open(&op)?;
+    let states: Vec<String> = file
+        .meta("gearsweep.state_columns")
+        .unwrap_or("")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let (Some(k), dim) = (states.iter().position(|s| s == state), states.len()) else {
+        return Ok(Default::default());
+    };
+    let o = file.read_all()?;
+    let branch = column::<UInt32Array>(&o, "branch", &op)?;
+    let period = column::<UInt32Array>(&o, "period", &op)?;
+    let param = column::<Float64Array>(&o, axis, &op)?;
+    let stable = column::<BooleanArray>(&o, "stable", &op)?;
+    let section = column::<ListArray>(&o, "section_points", &op)?;
+    let mut curves: Vec<OrbitCurve> = Vec::new();
+    for i in 0..o.num_rows() {
+        let b = branch.value(i) as usize;
+        if curves.len() <= b {
+            curves.resize(
+                b + 1,
+                OrbitCurve {
+                    period: 0,
+                    points: Vec::new(),
+                },
+            );
+        }
+        let p = period.value(i) as usize;
+        let pts = section.value(i);
+        let Some(pts) = pts.as_any().downcast_ref::<Float64Array>() else {
+            continue;
+        };
+        let ys: Vec<f64> = (0..p)
+            .filter(|&j| j * dim + k < pts.len())
+            .map(|j| pts.value(j * dim + k))
+            .collect();
+        curves[b].period = p;
+        curves[b].points.push((param.value(i), ys, stable.value(i)));
+    }
+    let f = OpenedFile::open(&bp)?.read_all()?;
+    let kind = column::<StringArray>(&f, "type", &bp)?;
+    let at = column::<Float64Array>(&f, axis, &bp)?;
+    let err = column::<Float64Array>(&f, "error", &bp)?;
+    let fp = column::<UInt32Array>(&f, "period", &bp)?;
+    let fb = column::<UInt32Array>(&f, "branch", &bp)?;
+    let detail = column::<StringArray>(&f, "detail", &bp)?;
+    let value = column::<Float64Array>(&f, state, &bp).ok();
+    let mut marks = Vec::new();
+    let mut lines: Vec<(f64, String)> = Vec::new();
+    for i in 0..f.num_rows() {
+        marks.push(BifurcationMark {
+            kind: kind.value(i).to_string(),
+            param: at.value(i),
+            value: value.map_or(f64::NAN, |v| v.value(i)),
+        });
+        let d = detail.value(i);
+        lines.push((
+            at.value(i),
+            format!(
+                "{} at {axis} = {:.10} (± {:.0e}), period {}, branch {}{}",
+                kind.value(i),
+                at.value(i),
+                err.value(i),
+                fp.value(i),
+                fb.value(i),
+                if d.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {d}")
+                }
+            ),
+        ));
+    }
+    lines.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok((curves, marks, lines.into_iter().map(|l| l.1).collect()))
 }
 
 /// The state the bifurcation diagram plots: the bevel pair's mesh displacement `x_n`, else the
@@ -878,6 +985,15 @@ pub fn write_all(dir: &Path) -> Result<Vec<PathBuf>, PictureError> {
     )];
     if data.axes.len() > 2 {
         notes.push("Pictures are drawn for 1-D and 2-D sweeps only.".into());
+    }
+    if !data.curves.is_empty() {
+        notes.push(format!(
+            "{} branches of periodic orbits are drawn over the diagram (solid: stable, dashed: \
+             unstable; orbits.parquet), with {} located bifurcations (bifurcations.parquet):",
+            data.curves.len(),
+            data.bifurcation_lines.len()
+        ));
+        notes.extend(data.bifurcation_lines.iter().cloned());
     }
     if !found.iter().any(|z| z.from.rpm.is_some()) && !found.is_empty() {
         notes.push(format!(

@@ -29,6 +29,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::continuation::{Continuation, ContinuationSettings};
 use gearsweep_solver::integrate::{Method, Settings};
 use gearsweep_solver::model::family::{BevelFamily, Params, PhysicalError, BEVEL};
 use gearsweep_solver::model::params::{BevelParams, ParamError};
@@ -38,7 +39,7 @@ use toml::Spanned;
 
 use crate::error::SpecError;
 use crate::families::{Families, FamilyRef};
-use crate::spec::{self, AnalysisSection, SpecFile};
+use crate::spec::{self, AnalysisSection, OrbitsSection, SpecFile};
 
 /// The shipped paper sweep (`sweeps/paper.toml`), run when no spec is given.
 pub const DEFAULT_SPEC: &str = include_str!("../../../sweeps/paper.toml");
@@ -87,6 +88,9 @@ pub enum Mode {
     Independent,
     Continuation,
     Multistart,
+    /// A continuation sweep, then periodic orbits continued from its attractors
+    /// ([`crate::orbits`]).
+    Orbits,
 }
 
 impl Mode {
@@ -95,6 +99,7 @@ impl Mode {
             Mode::Independent => "independent",
             Mode::Continuation => "continuation",
             Mode::Multistart => "multistart",
+            Mode::Orbits => "orbits",
         }
     }
 }
@@ -192,7 +197,21 @@ pub struct Plan {
     /// The output folder of the spec (a run's `out` option overrides it).
     pub out_dir: PathBuf,
     pub row_group_rows: usize,
+    /// `mode = "orbits"`: how to continue the periodic orbits.
+    pub orbits: Option<OrbitsPlan>,
     block: usize,
+}
+
+/// The orbit continuation of `mode = "orbits"`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrbitsPlan {
+    pub settings: ContinuationSettings,
+    /// Given seeds `(parameter, period)`; empty: seeds from the sweep's periodic attractors.
+    pub starts: Vec<(f64, Option<u32>)>,
+    /// Seeded branches at most.
+    pub max_branches: usize,
+    /// The parameter range: the axis' smallest and largest value.
+    pub range: (f64, f64),
 }
 
 /// Read and check a spec file.
@@ -428,9 +447,10 @@ impl Plan {
         let mode = match cx.word(
             &run.and_then(|r| r.mode.clone()),
             "run.mode",
-            &["independent", "continuation", "multistart"],
+            &["independent", "continuation", "multistart", "orbits"],
         )? {
             Some("continuation") => Mode::Continuation,
+            Some("orbits") => Mode::Orbits,
             Some("multistart") => Mode::Multistart,
             _ => Mode::Independent,
         };
@@ -445,11 +465,13 @@ impl Plan {
             }
         };
         let directions_raw = run.and_then(|r| r.directions.clone());
-        only_in(
-            directions_raw.as_ref().map(|s| s.span()),
-            "run.directions",
-            Mode::Continuation,
-        )?;
+        if mode != Mode::Orbits {
+            only_in(
+                directions_raw.as_ref().map(|s| s.span()),
+                "run.directions",
+                Mode::Continuation,
+            )?;
+        }
         let directions =
             match cx.word(&directions_raw, "run.directions", &["both", "up", "down"])? {
                 Some("up") => Directions::Up,
@@ -544,6 +566,33 @@ impl Plan {
             )?
             .unwrap_or(65_536) as usize;
 
+        // [orbits]
+        let orbits = match (&raw.orbits, mode) {
+            (Some(o), m) if m != Mode::Orbits => {
+                return Err(cx.err(
+                    Some(o.span()),
+                    "orbits",
+                    "only allowed with run.mode = \"orbits\"",
+                ))
+            }
+            (o, Mode::Orbits) => {
+                if axes.len() != 1 {
+                    return Err(cx.err(
+                        raw.axes.get(1).map(|a| a.span()),
+                        "axis",
+                        format!(
+                            "run.mode = \"orbits\" follows orbits in one parameter: give one \
+                             [[axis]], not {}",
+                            axes.len()
+                        ),
+                    ));
+                }
+                let o = o.as_ref().map(|o| o.get_ref());
+                Some(Self::orbits(&cx, o, &axes[0], dim)?)
+            }
+            _ => None,
+        };
+
         let mut plan = Plan {
             name: name.to_string(),
             source: source.to_string(),
@@ -563,11 +612,123 @@ impl Plan {
             integrator,
             out_dir,
             row_group_rows,
+            orbits,
             block: 1,
         };
         let tasks = plan.n_points() * plan.starts as usize;
         plan.block = tasks.div_ceil(MAX_BLOCK_CHAINS).max(1);
         Ok(plan)
+    }
+
+    fn orbits(
+        cx: &Ctx,
+        o: Option<&OrbitsSection>,
+        axis: &Axis,
+        dim: usize,
+    ) -> Result<OrbitsPlan, SpecError> {
+        let mut settings = ContinuationSettings::default();
+        let lo = axis.values.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = axis
+            .values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        if lo.is_nan() || lo >= hi {
+            return Err(cx.err(
+                None,
+                "axis",
+                "run.mode = \"orbits\" needs an axis with at least two distinct values",
+            ));
+        }
+        let mut starts = Vec::new();
+        let mut max_branches = 16;
+        if let Some(o) = o {
+            if let Some(d) = cx.count(&o.depth, "orbits.depth", 0)? {
+                settings.doubling_depth = d as usize;
+            }
+            if let Some(v) = cx.positive(&o.step, "orbits.step")? {
+                settings.step = v;
+            }
+            if let Some(v) = cx.positive(&o.min_step, "orbits.min_step")? {
+                settings.min_step = v;
+            }
+            if let Some(v) = cx.positive(&o.max_step, "orbits.max_step")? {
+                settings.max_step = v;
+            }
+            if let Some(v) = cx.count(&o.max_points, "orbits.max_points", 1)? {
+                settings.max_points = v as usize;
+            }
+            if let Some(v) = cx.positive(&o.tolerance, "orbits.tolerance")? {
+                settings.orbit.tolerance = v;
+            }
+            if let Some(v) = cx.positive(&o.locate_tolerance, "orbits.locate_tolerance")? {
+                settings.locate_tolerance = v;
+            }
+            if let Some(v) = &o.max_period {
+                let max = gearsweep_solver::orbit::MAX_PERIOD as i64;
+                if !(1..=max).contains(v.get_ref()) {
+                    return Err(cx.err(
+                        Some(v.span()),
+                        "orbits.max_period",
+                        format!(
+                            "{} is out of range: must be an integer in 1..={max}",
+                            v.get_ref()
+                        ),
+                    ));
+                }
+                settings.max_period = *v.get_ref() as usize;
+            }
+            if let Some(v) = cx.positive(&o.max_multiplier, "orbits.max_multiplier")? {
+                settings.max_multiplier = v;
+            }
+            if let Some(v) = cx.count(&o.max_branches, "orbits.max_branches", 1)? {
+                max_branches = v as usize;
+            }
+            if let Some(list) = &o.starts {
+                for (i, s) in list.get_ref().iter().enumerate() {
+                    let field = format!("orbits.starts[{i}]");
+                    if !(s.at >= lo && s.at <= hi) {
+                        return Err(cx.err(
+                            Some(list.span()),
+                            &format!("{field}.at"),
+                            format!(
+                                "{} is out of range: must lie on the axis, in [{lo}, {hi}]",
+                                s.at
+                            ),
+                        ));
+                    }
+                    let period = match s.period {
+                        None => None,
+                        Some(p)
+                            if (1..=gearsweep_solver::orbit::MAX_PERIOD as i64).contains(&p) =>
+                        {
+                            Some(p as u32)
+                        }
+                        Some(p) => {
+                            return Err(cx.err(
+                                Some(list.span()),
+                                &format!("{field}.period"),
+                                format!(
+                                    "{p} is out of range: must be an integer in 1..={}",
+                                    gearsweep_solver::orbit::MAX_PERIOD
+                                ),
+                            ))
+                        }
+                    };
+                    starts.push((s.at, period));
+                }
+            }
+        }
+        // The solver's own checks (steps ordered, tolerances positive).
+        if let Err(e) = Continuation::new(&settings, dim, 0, None) {
+            return Err(cx.err(o.and(None), "orbits", e.to_string()));
+        }
+        Ok(OrbitsPlan {
+            settings,
+            starts,
+            max_branches,
+            range: (lo, hi),
+        })
     }
 
     fn model(cx: &Ctx, raw: &SpecFile, families: &Families) -> Result<ModelPart, SpecError> {
@@ -1112,8 +1273,14 @@ impl Plan {
 
     /// The model parameters at point `p` (an `rpm` axis sets `omega_h`).
     pub fn params_at(&self, p: usize) -> Result<Box<dyn Params>, ParamError> {
+        self.params_with(&self.axis_values(p))
+    }
+
+    /// The model parameters with the axes at `values` (one per axis, any values, not only the
+    /// grid's).
+    pub fn params_with(&self, values: &[f64]) -> Result<Box<dyn Params>, ParamError> {
         let mut params = self.base.clone();
-        for (axis, v) in self.axes.iter().zip(self.axis_values(p)) {
+        for (axis, &v) in self.axes.iter().zip(values) {
             match &self.physical {
                 Some(ph) if axis.name == RPM_AXIS => {
                     params.set_f64("omega_h", ph.scale().omega_h_from_rpm(v))?
@@ -1143,7 +1310,7 @@ impl Plan {
     /// Number of chains.
     pub fn n_chains(&self) -> usize {
         match self.mode {
-            Mode::Continuation => self.n_rows() * self.directions.list().len(),
+            Mode::Continuation | Mode::Orbits => self.n_rows() * self.directions.list().len(),
             _ => (self.n_points() * self.starts as usize).div_ceil(self.block),
         }
     }
@@ -1151,7 +1318,7 @@ impl Plan {
     /// Chain `c` (0-based, `c < n_chains()`).
     pub fn chain(&self, c: usize) -> Chain {
         match self.mode {
-            Mode::Continuation => {
+            Mode::Continuation | Mode::Orbits => {
                 let dirs = self.directions.list();
                 Chain::Row {
                     row: c / dirs.len(),

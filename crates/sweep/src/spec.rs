@@ -20,12 +20,19 @@
 //! linspace = [1.5, 2.5, 201]       # or logspace = [start, stop, n] or values = [...]
 //!
 //! [run]
-//! mode = "continuation"            # independent | continuation | multistart
-//! directions = "both"              # continuation only: both | up | down
+//! mode = "continuation"            # independent | continuation | multistart | orbits
+//! directions = "both"              # continuation and orbits only: both | up | down
 //! starts = 8                       # multistart only
 //! seed = 1                         # multistart only
 //! spread = 1.0                     # multistart only: half-width of the random box
 //! initial_state = [0.0, ...]       # one number per state component, default zeros
+//!
+//! [orbits]                         # mode = "orbits" only: periodic-orbit continuation
+//! depth = 3                        # period doublings followed onto the doubled branch
+//! step = 0.005                     # first, largest step (max_step) and points per direction
+//! max_step = 0.02                  #   (max_points) of the pseudo-arclength continuation
+//! max_branches = 16                # branches seeded from the sweep's periodic attractors
+//! starts = [{ at = 1.5, period = 1 }]  # optional: seed only from these (the attractor there)
 //!
 //! [analysis]                       # budgets and thresholds, defaults from the solver
 //! [integrator]                     # method = dop853 | rk4 | bdf, rtol, atol, h (rk4), ...
@@ -52,6 +59,40 @@ pub struct SpecFile {
     pub analysis: Option<Spanned<AnalysisSection>>,
     pub integrator: Option<Spanned<IntegratorSection>>,
     pub output: Option<Spanned<OutputSection>>,
+    pub orbits: Option<Spanned<OrbitsSection>>,
+}
+
+/// `[orbits]`: the periodic-orbit continuation of `mode = "orbits"`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrbitsSection {
+    /// Period doublings to follow onto the doubled branch, one after another (a cascade).
+    pub depth: Option<Spanned<i64>>,
+    pub step: Option<Spanned<f64>>,
+    pub min_step: Option<Spanned<f64>>,
+    pub max_step: Option<Spanned<f64>>,
+    pub max_points: Option<Spanned<i64>>,
+    /// Relative residual of every orbit.
+    pub tolerance: Option<Spanned<f64>>,
+    /// Error in the parameter to which bifurcations are located.
+    pub locate_tolerance: Option<Spanned<f64>>,
+    /// The longest period followed (seeds and doubled branches).
+    pub max_period: Option<Spanned<i64>>,
+    /// A branch ends where its largest multiplier modulus passes this.
+    pub max_multiplier: Option<Spanned<f64>>,
+    /// Branches seeded from the sweep at most.
+    pub max_branches: Option<Spanned<i64>>,
+    /// Given seeds instead of the sweep's attractors.
+    pub starts: Option<Spanned<Vec<OrbitStartSection>>>,
+}
+
+/// One given seed: the attractor at `at` (from `run.initial_state`), of `period` (default: the
+/// period the analysis finds there).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrbitStartSection {
+    pub at: f64,
+    pub period: Option<i64>,
 }
 
 /// `[model]`: the base parameter set.

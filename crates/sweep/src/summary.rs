@@ -54,6 +54,8 @@ pub struct RunSummary {
     pub intervals: Vec<Interval>,
     /// 2-D maps: points per (branch, label).
     pub label_counts: BTreeMap<(String, String), u64>,
+    /// `mode = "orbits"`: the orbit stage.
+    pub orbits: Option<crate::orbits::OrbitsSummary>,
 }
 
 /// Accumulates the summary from regimes batches.
@@ -220,6 +222,24 @@ impl fmt::Display for RunSummary {
             writeln!(f, "points per regime:")?;
             for ((branch, label), n) in &self.label_counts {
                 writeln!(f, "  {label:<16} ({branch})  {n}")?;
+            }
+        }
+        if let Some(o) = &self.orbits {
+            let name = self.axes.first().map(String::as_str).unwrap_or("x");
+            writeln!(
+                f,
+                "orbits: {} branches, {} points, {} bifurcations",
+                o.branches,
+                o.points,
+                o.bifurcations.len()
+            )?;
+            let mut located = o.bifurcations.clone();
+            located.sort_by(|a, b| a.1.total_cmp(&b.1));
+            for (kind, at, period) in &located {
+                writeln!(f, "  {kind:<16} {name} = {at:.10}  (period {period})")?;
+            }
+            for why in &o.skipped {
+                writeln!(f, "  not followed: {why}")?;
             }
         }
         for p in &self.files {

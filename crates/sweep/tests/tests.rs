@@ -6,6 +6,7 @@ mod check;
 mod engine;
 mod families;
 mod kill;
+mod orbits;
 mod physical;
 mod pictures;
 mod plot;

@@ -52,10 +52,33 @@ impl BifurcationColumn<'_> {
     }
 }
 
+/// A continued branch of periodic orbits to draw over the diagram: one curve per point of the
+/// orbit's section (a period-p orbit has p), solid where stable, dashed where unstable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrbitCurve {
+    pub period: usize,
+    /// Along the branch: (parameter, the plotted state at each of the `period` section points,
+    /// stable).
+    pub points: Vec<(f64, Vec<f64>, bool)>,
+}
+
+/// A located bifurcation to mark: its type (`fold`, `period-doubling`, `neimark-sacker`,
+/// `grazing`, `branch-point`), parameter and the plotted state there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BifurcationMark {
+    pub kind: String,
+    pub param: f64,
+    pub value: f64,
+}
+
 /// A bifurcation diagram to draw.
 #[derive(Debug, Clone)]
 pub struct BifurcationPlot<'a> {
     pub columns: &'a [BifurcationColumn<'a>],
+    /// Continued branches drawn over the points (`mode = "orbits"`); empty: none.
+    pub curves: &'a [OrbitCurve],
+    /// Located bifurcations marked on them.
+    pub marks: &'a [BifurcationMark],
     pub title: String,
     pub x_label: String,
     pub y_label: String,
@@ -72,6 +95,8 @@ impl<'a> BifurcationPlot<'a> {
     pub fn new(columns: &'a [BifurcationColumn<'a>]) -> Self {
         BifurcationPlot {
             columns,
+            curves: &[],
+            marks: &[],
             title: "Bifurcation diagram".to_string(),
             x_label: "ω_h (mesh frequency / ω_n)".to_string(),
             y_label: "x_n at τ = kT (units of b_m)".to_string(),
@@ -185,7 +210,16 @@ impl Figure for BifurcationPlot<'_> {
         let x_range = (edges[0], edges[edges.len() - 1]);
 
         let plotted = |c: &&BifurcationColumn| c.regime != Regime::Unbounded;
-        let yr = finite_range(cols.iter().filter(plotted).flat_map(|c| c.xn.iter()));
+        let curve_values = self
+            .curves
+            .iter()
+            .flat_map(|c| c.points.iter().flat_map(|p| p.1.iter()));
+        let yr = finite_range(
+            cols.iter()
+                .filter(plotted)
+                .flat_map(|c| c.xn.iter())
+                .chain(curve_values),
+        );
         let (mut ylo, mut yhi) = yr.unwrap_or((-1.0, 1.0));
         if let Some(b) = self.backlash.filter(|b| b.is_finite()) {
             ylo = ylo.min(-b.abs());
@@ -214,6 +248,16 @@ impl Figure for BifurcationPlot<'_> {
         if branches.len() > 1 {
             items.push((LegendMark::Up, "up-sweep", 0));
             items.push((LegendMark::Down, "down-sweep", 0));
+        }
+        if !self.curves.is_empty() {
+            items.push((LegendMark::Line(false), "stable orbit", 0));
+            items.push((LegendMark::Line(true), "unstable orbit", 0));
+        }
+        let mut kinds: Vec<&str> = self.marks.iter().map(|m| m.kind.as_str()).collect();
+        kinds.sort_by_key(|k| mark_order(k));
+        kinds.dedup();
+        for k in kinds {
+            items.push((LegendMark::Bifurcation(mark_order(k)), mark_label(k), 0));
         }
         for item in &mut items {
             let (tw, _) = root
@@ -335,6 +379,44 @@ impl Figure for BifurcationPlot<'_> {
             )?;
         }
 
+        // Continued branches over the points, then the bifurcations on them.
+        let inside = |x: f64| x >= x_range.0 && x <= x_range.1;
+        for curve in self.curves {
+            for k in 0..curve.period {
+                for w in curve.points.windows(2) {
+                    let (a, b) = (&w[0], &w[1]);
+                    let (ya, yb) = (a.1.get(k).copied(), b.1.get(k).copied());
+                    let (Some(ya), Some(yb)) = (ya, yb) else {
+                        continue;
+                    };
+                    if !(ya.is_finite() && yb.is_finite() && inside(a.0) && inside(b.0)) {
+                        continue;
+                    }
+                    let stable = a.2 && b.2;
+                    let style = ShapeStyle::from(&RGBColor(20, 20, 20)).stroke_width(2);
+                    let line = vec![(a.0, ya), (b.0, yb)];
+                    if stable {
+                        chart
+                            .draw_series(std::iter::once(PathElement::new(line, style)))
+                            .map_err(drawing)?;
+                    } else {
+                        let thin = ShapeStyle::from(&RGBColor(20, 20, 20)).stroke_width(1);
+                        chart
+                            .draw_series(std::iter::once(DashedPathElement::new(line, 4, 3, thin)))
+                            .map_err(drawing)?;
+                    }
+                }
+            }
+        }
+        for m in self
+            .marks
+            .iter()
+            .filter(|m| m.value.is_finite() && inside(m.param))
+        {
+            let (px, py) = area.map(x_range, y_range, m.param, m.value);
+            draw_bifurcation_mark(root, (px, py), mark_order(&m.kind), (fs * 0.45) as i32)?;
+        }
+
         // Regime strips: one lane per branch, cells between midpoints of neighbouring params.
         let mut strips = Vec::new();
         let mut y = h - bottom_h + 4;
@@ -405,6 +487,27 @@ impl Figure for BifurcationPlot<'_> {
                     ))
                     .map_err(drawing)?,
                 LegendMark::Down => draw_cross(root, (x + sq / 2, mid), 3, fg.to_rgba(), target)?,
+                LegendMark::Line(dashed) => {
+                    let line = vec![(x, mid), (x + sq, mid)];
+                    if dashed {
+                        root.draw(&DashedPathElement::new(
+                            line,
+                            4,
+                            3,
+                            ShapeStyle::from(&fg).stroke_width(1),
+                        ))
+                        .map_err(drawing)?
+                    } else {
+                        root.draw(&PathElement::new(
+                            line,
+                            ShapeStyle::from(&fg).stroke_width(2),
+                        ))
+                        .map_err(drawing)?
+                    }
+                }
+                LegendMark::Bifurcation(k) => {
+                    draw_bifurcation_mark(root, (x + sq / 2, mid), k, sq / 2)?
+                }
             }
             root.draw(&Text::new(label, (x + sq + 6, ly), label_font.clone()))
                 .map_err(drawing)?;
@@ -429,6 +532,74 @@ enum LegendMark {
     Swatch(RegimeClass),
     Up,
     Down,
+    /// A continued branch: solid (stable) or dashed (unstable).
+    Line(bool),
+    /// A bifurcation type, by [`mark_order`].
+    Bifurcation(usize),
+}
+
+/// Legend order and shape index of a bifurcation type.
+fn mark_order(kind: &str) -> usize {
+    match kind {
+        "fold" => 0,
+        "period-doubling" => 1,
+        "neimark-sacker" => 2,
+        "grazing" => 3,
+        _ => 4,
+    }
+}
+
+fn mark_label(kind: &str) -> &'static str {
+    [
+        "fold",
+        "period doubling",
+        "Neimark–Sacker",
+        "grazing",
+        "branch point",
+    ][mark_order(kind)]
+}
+
+/// A bifurcation's mark: fold a red triangle, period doubling a blue square, Neimark–Sacker a
+/// green diamond, grazing an orange circle, branch point a grey circle; outlined in black.
+fn draw_bifurcation_mark<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    (x, y): (i32, i32),
+    kind: usize,
+    r: i32,
+) -> Result<(), PlotError> {
+    let r = r.max(4);
+    let fill = [
+        RGBColor(214, 39, 40),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(127, 127, 127),
+    ][kind.min(4)];
+    let outline = ShapeStyle::from(&BLACK).stroke_width(1);
+    let shape: Vec<(i32, i32)> = match kind {
+        0 => vec![(x, y - r), (x + r, y + r), (x - r, y + r)],
+        1 => vec![
+            (x - r, y - r),
+            (x + r, y - r),
+            (x + r, y + r),
+            (x - r, y + r),
+        ],
+        2 => vec![(x, y - r), (x + r, y), (x, y + r), (x - r, y)],
+        _ => {
+            root.draw(&Circle::new((x, y), r, fill.filled()))
+                .map_err(drawing)?;
+            root.draw(&Circle::new((x, y), r, outline))
+                .map_err(drawing)?;
+            return Ok(());
+        }
+    };
+    root.draw(&Polygon::new(shape.clone(), fill.filled()))
+        .map_err(drawing)?;
+    let mut closed = shape.clone();
+    closed.push(shape[0]);
+    root.draw(&PathElement::new(closed, outline))
+        .map_err(drawing)?;
+    Ok(())
 }
 
 /// One marker: a filled square for the up-sweep, a diagonal cross for the down-sweep.

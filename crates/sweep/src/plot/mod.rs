@@ -26,8 +26,8 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
 pub use bifurcation::{
-    render_bifurcation, write_bifurcation, BifurcationColumn, BifurcationLayout, BifurcationPlot,
-    Branch,
+    render_bifurcation, write_bifurcation, BifurcationColumn, BifurcationLayout, BifurcationMark,
+    BifurcationPlot, Branch, OrbitCurve,
 };
 pub use floquet::{render_floquet_figure, write_floquet_figure, FloquetFigure, FloquetLayout};
 pub use html::{render_html, write_html, HtmlReport, ImageSource, ReportFigure, Table};

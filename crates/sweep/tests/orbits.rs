@@ -1,0 +1,192 @@
+//! `mode = "orbits"` end to end: a sweep, its periodic attractors followed as branches, and
+//! `orbits.parquet` and `bifurcations.parquet` with their metadata.
+
+use std::fs;
+use std::path::PathBuf;
+
+use gearsweep_sweep::arrow::array::{
+    Array, BooleanArray, Float64Array, ListArray, StringArray, UInt32Array,
+};
+use gearsweep_sweep::execute::{run_plan, RunOptions};
+use gearsweep_sweep::output::{column, OpenedFile};
+use gearsweep_sweep::plan::Plan;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gearsweep-orbits-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    d
+}
+
+/// The two-well Duffing oscillator over γ ∈ [0.18, 0.30] (Jordan & Smith's cascade).
+const DUFFING: &str = r#"
+[model]
+family = "duffing"
+preset = "two-well"
+
+[[axis]]
+name = "gamma"
+linspace = [0.18, 0.30, 13]
+
+[run]
+mode = "orbits"
+initial_state = [1.0, 0.0]
+
+[orbits]
+depth = 2
+"#;
+
+fn run(text: &str, out: &std::path::Path, threads: usize) -> gearsweep_sweep::RunSummary {
+    let plan = Plan::from_text(text, "orbits.toml", "orbits").unwrap();
+    let opts = RunOptions {
+        out: Some(out.to_path_buf()),
+        threads: Some(threads),
+        progress: false,
+        ..RunOptions::default()
+    };
+    run_plan(&plan, &opts).unwrap()
+}
+
+/// The cascade's first doublings are located where the solver's own continuation puts them
+/// (crates/solver/tests/continuation.rs: γ = 0.2655818, 0.2866932), each followed onto its
+/// child branch; every row's `stable` and `floquet_max` agree with its multipliers; both files
+/// carry the run's metadata; and the results do not depend on the thread count.
+#[test]
+fn duffing_orbits_locate_the_cascade_and_write_both_files() {
+    let out = tmp("duffing");
+    let s = run(DUFFING, &out, 2);
+    let o = s.orbits.as_ref().expect("the orbit stage ran");
+    assert!(o.skipped.is_empty(), "{:?}", o.skipped);
+    for f in ["orbits.parquet", "bifurcations.parquet"] {
+        let file = OpenedFile::open(&out.join(f)).unwrap();
+        assert_eq!(file.meta("gearsweep.family"), Some("duffing"), "{f}");
+        assert!(file
+            .meta("gearsweep.spec")
+            .unwrap()
+            .contains("mode = \"orbits\""));
+        assert!(file.meta("gearsweep.fingerprint").is_some());
+    }
+
+    let b = OpenedFile::open(&out.join("bifurcations.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let kind = column::<StringArray>(&b, "type").unwrap();
+    let gamma = column::<Float64Array>(&b, "gamma").unwrap();
+    let period = column::<UInt32Array>(&b, "period").unwrap();
+    let detail = column::<StringArray>(&b, "detail").unwrap();
+    let error = column::<Float64Array>(&b, "error").unwrap();
+    let mut doublings: Vec<(u32, f64, String)> = (0..b.num_rows())
+        .filter(|&i| kind.value(i) == "period-doubling")
+        .map(|i| (period.value(i), gamma.value(i), detail.value(i).to_string()))
+        .collect();
+    doublings.sort_by(|a, b| a.1.total_cmp(&b.1));
+    doublings.dedup_by(|a, b| a.0 == b.0 && (a.1 - b.1).abs() < 1e-7);
+    assert!(doublings.len() >= 2, "{doublings:?}");
+    assert_eq!(doublings[0].0, 1);
+    assert!((doublings[0].1 - 0.2655818).abs() < 1e-6, "{doublings:?}");
+    assert!(
+        doublings[0].2.starts_with("followed on branch"),
+        "{doublings:?}"
+    );
+    assert_eq!(doublings[1].0, 2);
+    assert!((doublings[1].1 - 0.2866932).abs() < 1e-6, "{doublings:?}");
+    for i in 0..b.num_rows() {
+        assert!(error.value(i) < 1e-8, "row {i}: {}", error.value(i));
+    }
+
+    let r = OpenedFile::open(&out.join("orbits.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let stable = column::<BooleanArray>(&r, "stable").unwrap();
+    let fmax = column::<Float64Array>(&r, "floquet_max").unwrap();
+    let modulus = column::<ListArray>(&r, "multiplier_modulus").unwrap();
+    let section = column::<ListArray>(&r, "section_points").unwrap();
+    let period = column::<UInt32Array>(&r, "period").unwrap();
+    let branch = column::<UInt32Array>(&r, "branch").unwrap();
+    let parent = column::<UInt32Array>(&r, "parent").unwrap();
+    let x = column::<Float64Array>(&r, "x").unwrap();
+    assert!(r.num_rows() > 20, "{} rows", r.num_rows());
+    for i in 0..r.num_rows() {
+        let m = modulus.value(i);
+        let m = m.as_any().downcast_ref::<Float64Array>().unwrap();
+        assert_eq!(m.len(), 2);
+        assert_eq!(fmax.value(i), m.value(0));
+        assert_eq!(stable.value(i), m.value(0) < 1.0);
+        let pts = section.value(i);
+        let pts = pts.as_any().downcast_ref::<Float64Array>().unwrap();
+        assert_eq!(pts.len(), 2 * period.value(i) as usize);
+        assert_eq!(pts.value(0), x.value(i));
+        if period.value(i) == 2 {
+            assert!(parent.is_valid(i), "a doubled branch names its parent");
+            assert!(parent.value(i) < branch.value(i));
+        }
+    }
+
+    // Same numbers on one thread.
+    let one = tmp("duffing-1");
+    run(DUFFING, &one, 1);
+    for f in ["orbits.parquet", "bifurcations.parquet"] {
+        let a = OpenedFile::open(&out.join(f)).unwrap().read_all().unwrap();
+        let b = OpenedFile::open(&one.join(f)).unwrap().read_all().unwrap();
+        assert_eq!(a, b, "{f}");
+    }
+    let _ = fs::remove_dir_all(&out);
+    let _ = fs::remove_dir_all(&one);
+}
+
+/// Bad `[orbits]` input names the field and the allowed range.
+#[test]
+fn orbits_spec_errors_name_the_field() {
+    let bad = |text: &str, field: &str, needle: &str| {
+        let e = Plan::from_text(text, "bad.toml", "bad").unwrap_err();
+        assert_eq!(e.field, field, "{e}");
+        assert!(e.to_string().contains(needle), "{e}");
+        assert!(e.to_string().contains("bad.toml"), "{e}");
+    };
+    bad(
+        &DUFFING.replace("depth = 2", "depth = -1"),
+        "orbits.depth",
+        "≥ 0",
+    );
+    bad(
+        &DUFFING.replace("depth = 2", "step = 0.0"),
+        "orbits.step",
+        "> 0",
+    );
+    bad(
+        &DUFFING.replace("depth = 2", "starts = [{ at = 0.5 }]"),
+        "orbits.starts[0].at",
+        "[0.18, 0.3]",
+    );
+    bad(
+        &DUFFING.replace("depth = 2", "starts = [{ at = 0.2, period = 0 }]"),
+        "orbits.starts[0].period",
+        "1..=",
+    );
+    bad(
+        &DUFFING.replace("mode = \"orbits\"", "mode = \"independent\""),
+        "orbits",
+        "only allowed",
+    );
+    let two = DUFFING.replace(
+        "[run]",
+        "[[axis]]\nname = \"delta\"\nvalues = [0.3, 0.4]\n\n[run]",
+    );
+    bad(&two, "axis", "one [[axis]]");
+}
+
+/// Given starts seed only from there: the period-1 attractor at γ = 0.2.
+#[test]
+fn given_starts_seed_the_branches() {
+    let out = tmp("starts");
+    let text = DUFFING.replace("depth = 2", "depth = 0\nstarts = [{ at = 0.2 }]");
+    let s = run(&text, &out, 2);
+    let o = s.orbits.as_ref().unwrap();
+    assert_eq!(o.branches, 1, "{o:?}");
+    assert!(o
+        .bifurcations
+        .iter()
+        .any(|b| b.0 == "period-doubling" && (b.1 - 0.2655818).abs() < 1e-6));
+    let _ = fs::remove_dir_all(&out);
+}
