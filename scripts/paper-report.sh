@@ -2,9 +2,9 @@
 # Regenerates docs/paper-reproduction.md: the paper's five operating points (Figures 4 and 6–9)
 # on the `paper` preset, with the engine's point figures, labels, periods, λ_max and spectral
 # lines, the same points on `paper-deadzone` for contrast, and the bifurcation diagram of the
-# paper sweep. Every number in the report comes from this run.
+# paper sweep, with its periodic orbits followed and their bifurcations located. Every number in the report comes from this run.
 #
-#   scripts/paper-report.sh            # ~1–2 minutes on 2 cores
+#   scripts/paper-report.sh            # ~4 minutes on 2 cores (needs pyarrow)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q
@@ -34,6 +34,12 @@ cp "$work/fig5-supports.png" docs/img/supports-paper-1.5.png
 "$bin" run --out "$work/sweep" --quiet > "$work/sweep.txt"
 if [ -f "$work/sweep/bifurcation.png" ]; then
   cp "$work/sweep/bifurcation.png" docs/img/bifurcation-paper.png
+fi
+
+# The same sweep with its periodic orbits followed and its bifurcations located.
+"$bin" run sweeps/orbits-paper.toml --out "$work/orbits" --quiet > "$work/orbits.txt"
+if [ -f "$work/orbits/bifurcation.png" ]; then
+  cp "$work/orbits/bifurcation.png" docs/img/orbits-paper.png
 fi
 
 python3 scripts/paper_report.py "$work" > docs/paper-reproduction.md

@@ -13,6 +13,29 @@ POINTS = [
 ]
 
 
+def orbits_section(run_dir, w_):
+    """The paper sweep with its periodic orbits followed (sweeps/orbits-paper.toml): the located
+    bifurcations from its bifurcations.parquet, and its diagram."""
+    path = os.path.join(run_dir, "bifurcations.parquet")
+    if not os.path.exists(path):
+        return
+    import pyarrow.parquet as pq
+    rows = sorted(pq.read_table(path).to_pylist(), key=lambda r: r["omega_h"])
+    w_("## The paper sweep with its periodic orbits followed\n")
+    w_("`gearsweep run sweeps/orbits-paper.toml`: the same sweep, then every confirmed periodic "
+       "attractor it found followed as a branch of periodic orbits (stable and unstable) through "
+       "[1.5, 2.5], with its bifurcations located (README, “Branches of periodic orbits”). Solid "
+       "curves are stable orbits, dashed unstable; the marks are the bifurcations below.\n")
+    w_("![orbits](img/orbits-paper.png)\n")
+    w_("| ω_h | type | period | branch | critical multiplier(s) | detail |")
+    w_("|---|---|---|---|---|---|")
+    for r in rows:
+        crit = ", ".join(f"{m:.6f}∠{a:+.4f}" for m, a in zip(r["critical_modulus"], r["critical_argument"]))
+        w_(f"| {r['omega_h']:.10f} | {r['type']} | {r['period']} | {r['branch']} | {crit or '—'} "
+           f"| {r['detail'] or ''} |")
+    w_("")
+
+
 def load(preset, w):
     with open(os.path.join(work, f"{preset}-{w}.json")) as f:
         return json.load(f)
@@ -75,6 +98,7 @@ if os.path.exists("docs/img/bifurcation-paper.png"):
     w_("`gearsweep run` (the embedded `sweeps/paper.toml`: ω_h from 1.5 to 2.5 in 201 steps, "
        "continuation up and down):\n")
     w_("![bifurcation diagram](img/bifurcation-paper.png)\n")
+orbits_section(os.path.join(work, "orbits"), w_)
 w_("## The same points on `paper-deadzone` (the exact dead zone)\n")
 w_("| ω_h | engine | λ_max | transient | contact |")
 w_("|---|---|---|---|---|")

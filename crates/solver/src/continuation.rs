@@ -968,7 +968,9 @@ impl Continuation {
             ][which]
                 .to_string(),
             // A period-2q branch meets the doubled period-q orbit where that orbit doubles.
-            Kind::BranchPoint if p.is_multiple_of(2) && repeats_after(&best.x[..np], self.n, p / 2) => {
+            Kind::BranchPoint
+                if p.is_multiple_of(2) && repeats_after(&best.x[..np], self.n, p / 2) =>
+            {
                 format!("the period-{} orbit's doubling", p / 2)
             }
             _ => String::new(),
