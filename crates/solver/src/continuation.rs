@@ -46,8 +46,8 @@ use crate::integrate::{AnyStepper, Stats, Stepper, StopReason};
 use crate::model::family::Built;
 use crate::model::{MeshInfo, Model};
 use crate::orbit::{
-    chain_product, floquet_multipliers, residual, scale, OrbitError, OrbitSettings, Shooting,
-    MAX_PERIOD, VERIFY_REPEAT,
+    block_cyclic, chain_product, floquet_multipliers, residual, scale, OrbitError, OrbitSettings,
+    Shooting, MAX_PERIOD, VERIFY_REPEAT,
 };
 
 /// How to continue.
@@ -607,17 +607,9 @@ impl Continuation {
         let n = self.n;
         let np = n * p;
         let (wy, wl) = self.weights(p);
-        let mut a = Mat::<f64>::zeros(np + 1, np + 1);
-        for k in 0..p {
-            let jk = &ev.jacs[k * n * n..(k + 1) * n * n];
-            let next = ((k + 1) % p) * n;
-            for i in 0..n {
-                for j in 0..n {
-                    a[(k * n + i, k * n + j)] += jk[i * n + j];
-                }
-                a[(k * n + i, next + i)] -= 1.0;
-                a[(k * n + i, np)] = ev.f_lambda[k * n + i];
-            }
+        let mut a = block_cyclic(&ev.jacs, n, p, 1);
+        for (i, d) in ev.f_lambda.iter().enumerate() {
+            a[(i, np)] = *d;
         }
         for j in 0..np {
             a[(np, j)] = wy * row[j];

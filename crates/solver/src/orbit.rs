@@ -817,7 +817,20 @@ pub(crate) fn residual(points: &[f64], images: &[f64], n: usize, p: usize, f: &m
 /// partial pivoting; `None` when singular or not finite).
 fn newton_step(jacs: &[f64], f: &[f64], n: usize, p: usize) -> Option<Vec<f64>> {
     let np = n * p;
-    let mut a = Mat::<f64>::zeros(np, np);
+    let a = block_cyclic(jacs, n, p, 0);
+    let rhs = Mat::<f64>::from_fn(np, 1, |i, _| -f[i]);
+    let lu = a.partial_piv_lu();
+    let x = faer::linalg::solvers::Solve::solve(&lu, &rhs);
+    let delta: Vec<f64> = (0..np).map(|i| x[(i, 0)]).collect();
+    delta.iter().all(|v| v.is_finite()).then_some(delta)
+}
+
+/// The multiple-shooting Jacobian `∂F/∂Y` (block row `k`: `DP_k` on the diagonal, `−I` at block
+/// `k + 1 mod p`) in the top-left `np × np` corner of a zero matrix with `border` more rows and
+/// columns (continuation borders it with the parameter).
+pub(crate) fn block_cyclic(jacs: &[f64], n: usize, p: usize, border: usize) -> Mat<f64> {
+    let np = n * p;
+    let mut a = Mat::<f64>::zeros(np + border, np + border);
     for k in 0..p {
         let jk = &jacs[k * n * n..(k + 1) * n * n];
         let next = ((k + 1) % p) * n;
@@ -828,11 +841,7 @@ fn newton_step(jacs: &[f64], f: &[f64], n: usize, p: usize) -> Option<Vec<f64>> 
             a[(k * n + i, next + i)] -= 1.0;
         }
     }
-    let rhs = Mat::<f64>::from_fn(np, 1, |i, _| -f[i]);
-    let lu = a.partial_piv_lu();
-    let x = faer::linalg::solvers::Solve::solve(&lu, &rhs);
-    let delta: Vec<f64> = (0..np).map(|i| x[(i, 0)]).collect();
-    delta.iter().all(|v| v.is_finite()).then_some(delta)
+    a
 }
 
 /// `J_{k−1} ⋯ J_1 J_0` for the row-major `n × n` blocks `J_k` of `jacs`, in order.
