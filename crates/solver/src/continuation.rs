@@ -46,8 +46,8 @@ use crate::integrate::{AnyStepper, Stats, Stepper, StopReason};
 use crate::model::family::Built;
 use crate::model::{MeshInfo, Model};
 use crate::orbit::{
-    block_cyclic, chain_product, floquet_multipliers, residual, scale, OrbitError, OrbitSettings,
-    Shooting, MAX_PERIOD, VERIFY_REPEAT,
+    block_cyclic, chain_product, floquet_multipliers, residual, same_cycle, scale, OrbitError,
+    OrbitSettings, Shooting, MAX_PERIOD, VERIFY_REPEAT,
 };
 
 /// How to continue.
@@ -961,7 +961,8 @@ impl Continuation {
                 .to_string(),
             // A period-2q branch meets the doubled period-q orbit where that orbit doubles.
             Kind::BranchPoint
-                if p.is_multiple_of(2) && repeats_after(&best.x[..np], self.n, p / 2) =>
+                if p.is_multiple_of(2)
+                    && same_cycle(&best.x[..np], &best.x[..np], self.n, p / 2, 1e-6) =>
             {
                 format!("the period-{} orbit's doubling", p / 2)
             }
@@ -1086,16 +1087,6 @@ fn note_switch(branch: &mut Branch, at: &Node, p: usize, what: &str) {
     {
         b.detail = what.to_string();
     }
-}
-
-/// The orbit's points repeat after `q` periods (1e-6, relative).
-fn repeats_after(y: &[f64], n: usize, q: usize) -> bool {
-    let size = scale(y);
-    let p = y.len() / n;
-    (0..p).all(|j| {
-        let k = (j + q) % p;
-        (0..n).all(|i| (y[j * n + i] - y[k * n + i]).abs() <= 1e-6 * size)
-    })
 }
 
 /// `Re Π(μ_i − shift)`: `det(M − shift·I)` from the multipliers.

@@ -850,6 +850,19 @@ pub(crate) fn chain_product(jacs: &[f64], n: usize) -> Vec<f64> {
         .fold(identity(n), |total, j| matmul(j, &total, n))
 }
 
+/// Whether the orbit points `a` (`period · n` values), shifted by `shift` periods, equal the
+/// points `b`: every component within `tolerance · max(1, max |b|)`. With `a = b` it says whether
+/// an orbit repeats after `shift` periods; with two orbits, whether they are one cycle.
+pub fn same_cycle(a: &[f64], b: &[f64], n: usize, shift: usize, tolerance: f64) -> bool {
+    let p = b.len() / n;
+    let limit = tolerance * scale(b);
+    a.len() == b.len()
+        && (0..p).all(|j| {
+            let k = (j + shift) % p;
+            (0..n).all(|i| (a[k * n + i] - b[j * n + i]).abs() <= limit)
+        })
+}
+
 /// `max(1, max |y_i|)`: what the relative measures of this module divide by.
 pub(crate) fn scale(y: &[f64]) -> f64 {
     y.iter().fold(1.0f64, |m, v| m.max(v.abs()))

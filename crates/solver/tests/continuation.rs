@@ -428,3 +428,54 @@ fn paper_period_1_branch_folds_between_the_grid_points() {
         assert!(rel_diff(&y, &on_branch.points) < 1e-6, "ω_h = {w}");
     }
 }
+
+/// The Neimark–Sacker point on the paper's unstable middle period-1 branch (between its folds
+/// at 1.8249 and 1.8702), checked by plain shooting 1e-7 to either side: the complex pair
+/// nearest the unit circle is inside it on one side and outside on the other, at the argument
+/// the continuation reports.
+#[test]
+fn paper_neimark_sacker_is_bracketed_by_shooting() {
+    let mut build = builder("bevel-7dof", "paper", &[], "omega_h");
+    let m = build(1.5).unwrap();
+    let paper = Settings {
+        rtol: 1e-9,
+        atol: 1e-9,
+        ..Settings::default()
+    };
+    let (_, y) = attractor(&m, &[0.0; 14], &paper);
+    let mut c = continuation(&m, &ContinuationSettings::default());
+    let branches = c.follow(&mut build, (1.5, 1.9), 1.5, &y, 1).unwrap();
+    let ns = branches[0]
+        .bifurcations
+        .iter()
+        .find(|f| f.kind == Kind::NeimarkSacker)
+        .expect("a Neimark–Sacker point");
+    assert!(ns.error < 1e-8, "{}", ns.error);
+    let (re, im) = ns.critical[0];
+    assert!(
+        (re.hypot(im) - 1.0).abs() < 1e-6 && im.abs() > 0.1,
+        "{:?}",
+        ns.critical
+    );
+    let pair_modulus = |o: &gearsweep_solver::orbit::Orbit| {
+        let &(a, b) = o
+            .multipliers
+            .iter()
+            .filter(|m| m.1 > 0.0)
+            .min_by(|x, y| {
+                (x.1.atan2(x.0) - im.atan2(re))
+                    .abs()
+                    .total_cmp(&(y.1.atan2(y.0) - im.atan2(re)).abs())
+            })
+            .unwrap();
+        a.hypot(b)
+    };
+    let below = shoot(&mut build, ns.parameter - 1e-7, &ns.orbit.points, 1);
+    let above = shoot(&mut build, ns.parameter + 1e-7, &ns.orbit.points, 1);
+    let (mb, ma) = (pair_modulus(&below), pair_modulus(&above));
+    assert!(
+        (mb - 1.0) * (ma - 1.0) < 0.0,
+        "|μ| = {mb} and {ma} around {}",
+        ns.parameter
+    );
+}

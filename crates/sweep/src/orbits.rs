@@ -43,11 +43,12 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use gearsweep_solver::contact::contact_shares;
 use gearsweep_solver::continuation::{Bifurcation, Branch, Continuation};
 use gearsweep_solver::model::family::Built;
 use gearsweep_solver::model::Model;
-use gearsweep_solver::orbit::Shooting;
-use gearsweep_solver::report::{ContactLabel, Regime};
+use gearsweep_solver::orbit::{same_cycle, Shooting};
+use gearsweep_solver::report::Regime;
 
 use crate::arrow::array::{
     Array, ArrayRef, BooleanBuilder, Float64Array, Float64Builder, ListBuilder, StringArray,
@@ -269,24 +270,12 @@ fn covered(
             let Ok(o) = sh.refine_built(&model, 0.0, &near.points[..n], p) else {
                 continue;
             };
-            if o.converged() && (0..p).any(|k| same_cycle(&o.points, points, n, p, k)) {
+            if o.converged() && (0..p).any(|k| same_cycle(&o.points, points, n, k, 1e-6)) {
                 return true;
             }
         }
     }
     false
-}
-
-/// Points of `a` shifted by `k` equal those of `b` (1e-6, relative).
-fn same_cycle(a: &[f64], b: &[f64], n: usize, p: usize, k: usize) -> bool {
-    let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    (0..p).all(|j| {
-        let (x, y) = (
-            &a[((j + k) % p) * n..((j + k) % p + 1) * n],
-            &b[j * n..(j + 1) * n],
-        );
-        x.iter().zip(y).all(|(u, v)| (u - v).abs() <= 1e-6 * scale)
-    })
 }
 
 /// Seeds from the confirmed periodic runs of the sweep's chains, longest first.
@@ -426,20 +415,11 @@ fn given_seeds(plan: &Plan, op: &OrbitsPlan, skipped: &mut Vec<String>) -> Vec<S
     seeds
 }
 
-/// The contact label of an orbit whose mesh displacement's minimum is `lo`, half backlash `b`
-/// (as [`gearsweep_solver::contact`] labels samples: back-side contact below −b, separation
-/// within ±b).
-fn contact_label(lo: f64, b: f64) -> Option<&'static str> {
-    if !lo.is_finite() {
-        return None;
-    }
-    Some(if lo < -b {
-        ContactLabel::DoubleSided.as_str()
-    } else if lo <= b {
-        ContactLabel::SingleSided.as_str()
-    } else {
-        ContactLabel::NoImpact.as_str()
-    })
+/// The contact label of an orbit whose mesh displacement spans `[lo, hi]`: the label of those
+/// two samples, which is the orbit's (it is continuous, so it crosses every surface between
+/// them; the label asks only whether some sample separates or hits the back side).
+fn contact_label(lo: f64, hi: f64, b: f64) -> Option<&'static str> {
+    contact_shares(&[lo, hi], b).map(|c| c.label.as_str())
 }
 
 fn list_field(name: &str) -> Field {
@@ -520,7 +500,7 @@ fn orbits_batch(
             contact.append_option(
                 range
                     .zip(half_backlash)
-                    .and_then(|((l, _), b)| contact_label(l, b)),
+                    .and_then(|((l, h), b)| contact_label(l, h, b)),
             );
             for (i, s) in states.iter_mut().enumerate() {
                 s.append_value(p.points[i]);
@@ -643,15 +623,15 @@ mod tests {
 
     #[test]
     fn contact_labels_from_the_range() {
-        assert_eq!(contact_label(1.2, 1.0), Some("no-impact"));
-        assert_eq!(contact_label(0.5, 1.0), Some("single-sided-impact"));
-        assert_eq!(contact_label(-1.5, 1.0), Some("double-sided-impact"));
+        assert_eq!(contact_label(1.2, 2.0, 1.0), Some("no-impact"));
+        assert_eq!(contact_label(0.5, 2.0, 1.0), Some("single-sided-impact"));
+        assert_eq!(contact_label(-1.5, 2.0, 1.0), Some("double-sided-impact"));
         assert_eq!(
             renumber("followed on branch 1 (period 2)", 3),
             "followed on branch 4 (period 2)"
         );
         let a = [1.0, 2.0, 3.0, 4.0];
         let b = [3.0, 4.0, 1.0, 2.0];
-        assert!(same_cycle(&a, &b, 2, 2, 1) && !same_cycle(&a, &b, 2, 2, 0));
+        assert!(same_cycle(&a, &b, 2, 1, 1e-6) && !same_cycle(&a, &b, 2, 0, 1e-6));
     }
 }

@@ -721,7 +721,7 @@ impl Plan {
         }
         // The solver's own checks (steps ordered, tolerances positive).
         if let Err(e) = Continuation::new(&settings, dim, 0, None) {
-            return Err(cx.err(o.and(None), "orbits", e.to_string()));
+            return Err(cx.err(None, "orbits", e.to_string()));
         }
         Ok(OrbitsPlan {
             settings,
