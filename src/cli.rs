@@ -76,11 +76,65 @@ pub enum Command {
                             gearsweep orbit --omega 2.5 --period 1 --json"
     )]
     Orbit(OrbitArgs),
+    /// Basins of attraction: a 2-D grid of initial conditions at one operating point, each start
+    /// labelled with the attractor it reaches. Writes attractors.parquet (each attractor with
+    /// its basin fraction and standard error), starts.parquet (every start and its attractor)
+    /// and basins.png / basins.svg.
+    #[command(
+        after_help = "Example: the paper pair at ω_h = 1.85 over the mesh displacement and its \
+                            rate, 300 × 300 starts\n  \
+                            gearsweep basins --omega 1.85 --grid x_n=-1:1.5:300 --grid v_n=-1:1:300 --out basins-1.85"
+    )]
+    Basins(BasinsArgs),
     /// List the model families, their parameters (meaning, valid range) and presets.
     #[command(
         after_help = "Examples:\n  gearsweep presets\n  gearsweep presets --family spur-1dof"
     )]
     Presets(PresetsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BasinsArgs {
+    /// Forcing frequency (dimensionless): the family's frequency parameter.
+    #[arg(long)]
+    pub omega: f64,
+    /// Model family (see `gearsweep presets`).
+    #[arg(long, default_value = "bevel-7dof")]
+    pub family: String,
+    /// Model preset (default: the family's first).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override a model parameter: `--set name=value` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// A grid axis of initial conditions: a state component, its range and the number of starts
+    /// (give it twice: x then y), e.g. `--grid x_n=-1:1.5:300`.
+    #[arg(long, value_name = "NAME=LO:HI:N", required = true)]
+    pub grid: Vec<String>,
+    /// A fixed component of every start (repeatable; the others are 0), e.g. `--state v_n=0.1`.
+    #[arg(long = "state", value_name = "NAME=VALUE")]
+    pub state: Vec<String>,
+    /// Output folder.
+    #[arg(long, default_value = "gearsweep-out/basins")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Continue a killed run from its checkpoints (the same job only).
+    #[arg(long)]
+    pub resume: bool,
+    /// Transient budget of the full analyses, in forcing periods.
+    #[arg(long)]
+    pub transient: Option<u32>,
+    /// Forcing periods the labeller integrates before a start is left to the full analysis.
+    #[arg(long, value_name = "N")]
+    pub max_periods: Option<u32>,
+    /// Relative and absolute tolerance of the integrator (default 1e-9).
+    #[arg(long)]
+    pub tol: Option<f64>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -230,6 +284,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Check { spec, threads } => crate::sweep::check(&spec, threads),
         Command::Point(a) => crate::point::run(&a),
         Command::Orbit(a) => crate::orbit::run(&a),
+        Command::Basins(a) => crate::basins::run(&a),
         Command::Presets(a) => crate::point::presets(&a),
     }
 }

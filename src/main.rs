@@ -1,5 +1,6 @@
 //! `gearsweep`: the command. Glue only: it parses arguments and calls the libraries.
 
+mod basins;
 mod cli;
 mod orbit;
 mod point;

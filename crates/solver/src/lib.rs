@@ -36,6 +36,7 @@
 //! // The paper's section 4: period-1 motion at ω_h = 1.5.
 //! assert_eq!((report.regime, report.period), (Regime::Periodic, Some(1)));
 //! ```
+pub mod attractor;
 pub mod batch;
 pub mod classify;
 pub mod contact;

@@ -7,6 +7,7 @@
 mod counting_alloc;
 
 mod analysis;
+mod attractors;
 mod batch;
 mod bdf;
 mod continuation;

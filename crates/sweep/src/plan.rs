@@ -409,7 +409,7 @@ fn value_text(v: &toml::Value) -> Option<String> {
 }
 
 /// `n` values from `a` to `b` inclusive, evenly spaced (exact ends).
-fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
+pub(crate) fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
     if n == 1 {
         return vec![a];
     }
@@ -1589,13 +1589,13 @@ pub fn physical_point_text(
 }
 
 /// FNV-1a, 64 bit: a stable hash (std's hasher may change between Rust versions).
-struct Fnv64(u64);
+pub(crate) struct Fnv64(pub(crate) u64);
 
 impl Fnv64 {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Fnv64(0xcbf2_9ce4_8422_2325)
     }
-    fn write(&mut self, bytes: &[u8]) {
+    pub(crate) fn write(&mut self, bytes: &[u8]) {
         for &b in bytes {
             self.0 ^= b as u64;
             self.0 = self.0.wrapping_mul(0x0100_0000_01b3);

@@ -6,11 +6,13 @@
 //! tests look at. Text uses DejaVu Sans, embedded in the binary, so no system fonts are needed.
 //!
 //! - [`bifurcation`]: Poincaré x_n against the swept parameter, with a regime strip.
+//! - [`basins`]: a basin image, each start's cell coloured by its attractor.
 //! - [`regime_map`]: categorical heat maps (regime with period, contact label) for 2-D sweeps.
 //! - [`point_figure`]: the paper's per-point panels and the support displacements.
 //! - [`floquet`]: a periodic orbit's Floquet multipliers with the unit circle, and its phase plane.
 //! - [`html`]: the one-page static HTML report.
 
+pub mod basins;
 pub mod bifurcation;
 pub mod floquet;
 pub mod html;
@@ -25,6 +27,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
+pub use basins::{render_basins, write_basins, BasinLayout, BasinPlot};
 pub use bifurcation::{
     render_bifurcation, write_bifurcation, BifurcationColumn, BifurcationLayout, BifurcationMark,
     BifurcationPlot, Branch, OrbitCurve,
