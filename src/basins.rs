@@ -85,6 +85,7 @@ pub fn run(a: &BasinsArgs) -> Result<ExitCode> {
         threads: a.threads,
         resume: a.resume,
         progress: !a.quiet,
+        ..BasinOptions::default()
     };
     let s = run_basins(&job, &opts)?;
     println!(

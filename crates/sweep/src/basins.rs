@@ -152,6 +152,11 @@ pub struct BasinOptions {
     /// Reuse the checkpointed placements of a killed run with the same job.
     pub resume: bool,
     pub progress: bool,
+    /// Starts per checkpointed placement chunk (default, when 0: 2048).
+    pub chunk: usize,
+    /// Stop with [`SweepError::Interrupted`] once this many placement chunks are computed (tests
+    /// of resume use it in place of a kill).
+    pub stop_after_chunks: Option<usize>,
 }
 
 /// One attractor of the image, as the summary prints it.
@@ -180,7 +185,7 @@ pub struct BasinSummary {
     pub files: Vec<PathBuf>,
 }
 
-/// Starts per checkpointed placement chunk.
+/// Starts per checkpointed placement chunk, by default.
 const CHUNK: usize = 2048;
 
 /// A legend line: regime and period, contact, fraction.
@@ -206,6 +211,13 @@ struct PoolWorkers<'a> {
     attractors: &'a AttractorSettings,
     checkpoints: &'a Checkpoints,
     progress: &'a Progress,
+    chunk: usize,
+    /// Chunks computed so far, and the budget of them (`stop_after_chunks`).
+    computed: std::sync::atomic::AtomicUsize,
+    budget: usize,
+    /// Set once the budget is spent: the survey then runs to its end without computing, and the
+    /// run reports the interruption instead of writing results.
+    interrupted: std::sync::atomic::AtomicBool,
 }
 
 impl PoolWorkers<'_> {
@@ -217,6 +229,12 @@ impl PoolWorkers<'_> {
 impl Workers for PoolWorkers<'_> {
     fn analyze(&self, ids: &[usize]) -> Vec<PointReport> {
         let (dim, n_events) = self.dims();
+        if self.interrupted.load(std::sync::atomic::Ordering::Relaxed) {
+            return ids
+                .iter()
+                .map(|&i| PointReport::starting(dim, &self.starts[i]))
+                .collect();
+        }
         self.pool.install(|| {
             ids.par_iter()
                 .map_init(
@@ -243,10 +261,24 @@ impl Workers for PoolWorkers<'_> {
         let (dim, n_events) = self.dims();
         let key = self.checkpoints.key(catalogue);
         let mut out = Vec::with_capacity(ids.len());
-        for chunk in ids.chunks(CHUNK) {
+        for chunk in ids.chunks(self.chunk) {
             if let Some(saved) = self.checkpoints.load(key, chunk) {
                 self.progress.inc(chunk.len() as u64);
                 out.extend(saved);
+                continue;
+            }
+            if self
+                .computed
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+                >= self.budget
+            {
+                self.interrupted
+                    .store(true, std::sync::atomic::Ordering::Relaxed);
+                out.extend(chunk.iter().map(|_| Placement {
+                    placed: Placed::Undecided,
+                    periods: 0,
+                    stats: Default::default(),
+                }));
                 continue;
             }
             let placed: Vec<Placement> = self.pool.install(|| {
@@ -500,9 +532,20 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
         attractors: &job.attractors,
         checkpoints: &checkpoints,
         progress: &progress,
+        chunk: if opts.chunk == 0 { CHUNK } else { opts.chunk },
+        computed: Default::default(),
+        budget: opts.stop_after_chunks.unwrap_or(usize::MAX),
+        interrupted: Default::default(),
     };
     let (catalogue, outcomes) = survey(job.attractors, dim, starts.len(), &workers);
     progress.finish();
+    if workers.interrupted.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(SweepError::Interrupted {
+            done: workers.budget + checkpoints.reused.load(std::sync::atomic::Ordering::Relaxed),
+            total: starts.len().div_ceil(workers.chunk),
+            dir: parts,
+        });
+    }
     if let Some(e) = checkpoints
         .failed
         .lock()

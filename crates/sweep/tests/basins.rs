@@ -1,0 +1,270 @@
+//! Basin images end to end: files, thread-count identity, resume after an interruption,
+//! bad grids, and the paper pair at ω_h = 1.85 against its up- and down-sweeps.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use gearsweep_sweep::arrow::array::{Array, Float64Array, StringArray, UInt32Array, UInt64Array};
+use gearsweep_sweep::basins::{run_basins, BasinJob, BasinOptions, GridAxis};
+use gearsweep_sweep::families::Families;
+use gearsweep_sweep::output::{column, OpenedFile};
+use gearsweep_sweep::SweepError;
+
+use gearsweep_solver::attractor::AttractorSettings;
+use gearsweep_solver::classify::AnalysisSettings;
+use gearsweep_solver::integrate::Settings;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gearsweep-basins-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    d
+}
+
+/// The two-well Duffing oscillator with weak forcing: one period-1 orbit in each well.
+fn wells(out: &Path, n: usize) -> BasinJob {
+    let family = Families::builtin().find("duffing").unwrap();
+    let mut params = family.preset("two-well").unwrap();
+    params.set_f64("gamma", 0.1).unwrap();
+    let names = family.state_names();
+    BasinJob {
+        family,
+        params,
+        analysis: AnalysisSettings::default(),
+        integrator: Settings {
+            rtol: 1e-9,
+            atol: 1e-9,
+            ..Settings::default()
+        },
+        attractors: AttractorSettings::default(),
+        grid: [
+            GridAxis::parse(&format!("x=-2:2:{n}"), &names).unwrap(),
+            GridAxis::parse(&format!("v=-2:2:{n}"), &names).unwrap(),
+        ],
+        state: vec![0.0, 0.0],
+        out: out.to_path_buf(),
+    }
+}
+
+fn bytes(dir: &Path) -> Vec<Vec<u8>> {
+    ["attractors.parquet", "starts.parquet", "basins.png", "basins.svg"]
+        .iter()
+        .map(|f| fs::read(dir.join(f)).unwrap())
+        .collect()
+}
+
+fn opts(threads: usize) -> BasinOptions {
+    BasinOptions {
+        threads: Some(threads),
+        ..BasinOptions::default()
+    }
+}
+
+/// Two wells, each a period-1 attractor; every start's row names one of them; the fractions
+/// add up and agree with the counts; 1 and 2 threads write the same bytes.
+#[test]
+fn wells_image_files_and_thread_identity() {
+    let (a, b) = (tmp("wells1"), tmp("wells2"));
+    let s = run_basins(&wells(&a, 24), &opts(1)).unwrap();
+    run_basins(&wells(&b, 24), &opts(2)).unwrap();
+    assert_eq!(bytes(&a), bytes(&b), "1 and 2 threads differ");
+    assert_eq!(s.starts, 576);
+    assert_eq!(s.attractors.len(), 2, "{:?}", s.attractors);
+    assert!(s.placed > 500, "only {} placed early", s.placed);
+    let att = OpenedFile::open(&a.join("attractors.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let regime = column::<StringArray>(&att, "regime").unwrap();
+    let period = column::<UInt32Array>(&att, "period").unwrap();
+    let frac = column::<Float64Array>(&att, "fraction").unwrap();
+    let count = column::<UInt64Array>(&att, "starts").unwrap();
+    for r in 0..2 {
+        assert_eq!((regime.value(r), period.value(r)), ("periodic", 1));
+        assert!((frac.value(r) - count.value(r) as f64 / 576.0).abs() < 1e-15);
+    }
+    let st = OpenedFile::open(&a.join("starts.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    assert_eq!(st.num_rows(), 576);
+    let ids = column::<UInt32Array>(&st, "attractor").unwrap();
+    let x = column::<Float64Array>(&st, "x").unwrap();
+    let mut per = [0u64; 2];
+    for r in 0..576 {
+        per[ids.value(r) as usize] += 1;
+    }
+    assert_eq!(per, [count.value(0), count.value(1)]);
+    // x is the fastest grid axis, from −2 to 2.
+    assert_eq!((x.value(0), x.value(23)), (-2.0, 2.0));
+    let meta = OpenedFile::open(&a.join("starts.parquet")).unwrap();
+    assert_eq!(meta.meta("gearsweep.family"), Some("duffing"));
+    assert_eq!(meta.meta("gearsweep.grid"), Some("x=-2:2:24 v=-2:2:24"));
+}
+
+/// Interrupted after one placement chunk, then resumed: the same bytes as a clean run, with the
+/// finished chunk reused.
+#[test]
+fn interrupted_then_resumed_equals_a_clean_run() {
+    let (clean, cut) = (tmp("clean"), tmp("cut"));
+    let chunked = |threads| BasinOptions {
+        chunk: 100,
+        ..opts(threads)
+    };
+    run_basins(&wells(&clean, 20), &chunked(2)).unwrap();
+    let stop = BasinOptions {
+        stop_after_chunks: Some(1),
+        ..chunked(2)
+    };
+    match run_basins(&wells(&cut, 20), &stop) {
+        Err(SweepError::Interrupted { .. }) => {}
+        other => panic!("expected an interruption, got {other:?}"),
+    }
+    assert!(!cut.join("attractors.parquet").exists());
+    let resumed = BasinOptions {
+        resume: true,
+        ..chunked(1)
+    };
+    let s = run_basins(&wells(&cut, 20), &resumed).unwrap();
+    assert!(s.chunks_reused >= 1, "nothing reused");
+    assert_eq!(bytes(&clean), bytes(&cut));
+    assert!(!cut.join("parts").exists(), "checkpoints left behind");
+}
+
+/// Bad grids name the argument and the allowed values.
+#[test]
+fn bad_grids_are_named() {
+    let names: Vec<String> = vec!["x".into(), "v".into()];
+    let err = |arg: &str| GridAxis::parse(arg, &names).unwrap_err().to_string();
+    assert!(err("x=-1:1:0").contains("--grid x=-1:1:0: N = 0"));
+    assert!(err("x=1:1:10").contains("LO = 1 must be below HI = 1"));
+    assert!(err("x=2:1:10").contains("LO = 2 must be below HI = 1"));
+    let e = err("q=0:1:10");
+    assert!(e.contains("unknown state component `q`") && e.contains("x, v"), "{e}");
+    assert!(err("x=0:1").contains("three values"));
+    assert!(err("x=a:1:3").contains("LO `a` is not a finite number"));
+    let same = BasinJob {
+        grid: [
+            GridAxis::parse("x=-1:1:4", &names).unwrap(),
+            GridAxis::parse("x=-1:1:4", &names).unwrap(),
+        ],
+        ..wells(&tmp("same"), 4)
+    };
+    let e = run_basins(&same, &opts(1)).unwrap_err().to_string();
+    assert!(e.contains("both axes are `x`"), "{e}");
+}
+
+/// The paper pair at ω_h = 1.85 (where the up- and down-sweeps disagree): the basin survey finds
+/// at least two attractors, among them the period-1 orbit the up-sweep follows there (its
+/// Poincaré point within 1e-4) and the attractor the down-sweep reaches (same regime and
+/// contact; the same orbit, if periodic).
+#[test]
+fn paper_at_1_85_holds_the_attractors_of_both_sweeps() {
+    use gearsweep_sweep::execute::{run_plan, RunOptions};
+    use gearsweep_sweep::plan::Plan;
+    let sweep = tmp("paper-sweep");
+    let plan = Plan::from_text(
+        r#"
+[model]
+preset = "paper"
+[[axis]]
+name = "omega_h"
+linspace = [1.80, 1.90, 21]
+[run]
+mode = "continuation"
+"#,
+        "paper-1.85.toml",
+        "paper-1.85",
+    )
+    .unwrap();
+    let ro = RunOptions {
+        out: Some(sweep.clone()),
+        threads: Some(2),
+        progress: false,
+        ..RunOptions::default()
+    };
+    run_plan(&plan, &ro).unwrap();
+    let rows = OpenedFile::open(&sweep.join("regimes.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let pts = OpenedFile::open(&sweep.join("poincare.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+
+    let out = tmp("paper-basins");
+    let family = Families::builtin().find("bevel-7dof").unwrap();
+    let mut params = family.preset("paper").unwrap();
+    params.set_f64("omega_h", 1.85).unwrap();
+    let names = family.state_names();
+    let job = BasinJob {
+        family,
+        params,
+        analysis: AnalysisSettings::default(),
+        integrator: Settings {
+            rtol: 1e-9,
+            atol: 1e-9,
+            ..Settings::default()
+        },
+        attractors: AttractorSettings::default(),
+        grid: [
+            GridAxis::parse("x_n=-1:1.5:14", &names).unwrap(),
+            GridAxis::parse("v_n=-1:1:14", &names).unwrap(),
+        ],
+        state: vec![0.0; 14],
+        out: out.clone(),
+    };
+    let s = run_basins(&job, &opts(2)).unwrap();
+    println!("{:?}", s.attractors);
+    assert!(s.attractors.len() >= 2);
+    let att = OpenedFile::open(&out.join("attractors.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let a_regime = column::<StringArray>(&att, "regime").unwrap();
+    let a_period = column::<UInt32Array>(&att, "period").unwrap();
+    let a_contact = column::<StringArray>(&att, "contact_label").unwrap();
+    let a_state = column::<gearsweep_sweep::arrow::array::ListArray>(&att, "state").unwrap();
+
+    let omega = column::<Float64Array>(&rows, "omega_h").unwrap();
+    let branch = column::<StringArray>(&rows, "branch").unwrap();
+    let regime = column::<StringArray>(&rows, "regime").unwrap();
+    let period = column::<UInt32Array>(&rows, "period").unwrap();
+    let contact = column::<StringArray>(&rows, "contact_label").unwrap();
+    let p_omega = column::<Float64Array>(&pts, "omega_h").unwrap();
+    let p_branch = column::<StringArray>(&pts, "branch").unwrap();
+    let comps: Vec<&Float64Array> = names.iter().map(|n| column::<Float64Array>(&pts, n).unwrap()).collect();
+    for dir in ["up", "down"] {
+        let r = (0..rows.num_rows())
+            .find(|&r| (omega.value(r) - 1.85).abs() < 1e-12 && branch.value(r) == dir)
+            .unwrap();
+        let last = (0..pts.num_rows())
+            .rev()
+            .find(|&k| (p_omega.value(k) - 1.85).abs() < 1e-12 && p_branch.value(k) == dir)
+            .unwrap();
+        let y: Vec<f64> = comps.iter().map(|c| c.value(last)).collect();
+        let (reg, per, con) = (regime.value(r), period.is_valid(r).then(|| period.value(r)), contact.value(r));
+        println!("{dir} sweep at 1.85: {reg} {per:?} {con}");
+        if dir == "up" {
+            assert_eq!((reg, per), ("periodic", Some(1)), "the up-sweep's period 1");
+        }
+        let found = (0..att.num_rows()).any(|i| {
+            let same_kind = a_regime.value(i) == reg
+                && (a_period.is_valid(i).then(|| a_period.value(i))) == per
+                && a_contact.value(i) == con;
+            if !same_kind {
+                return false;
+            }
+            if reg != "periodic" {
+                return true;
+            }
+            let st = a_state.value(i);
+            let st = st.as_any().downcast_ref::<Float64Array>().unwrap();
+            // A period-p orbit's representative is one of its p points; for period 1 it is the
+            // point itself.
+            per != Some(1)
+                || (0..14).all(|c| (st.value(c) - y[c]).abs() <= 1e-4 * y[c].abs().max(1.0))
+        });
+        assert!(found, "the {dir}-sweep's attractor ({reg} {per:?} {con}) is not among them");
+    }
+}
