@@ -21,6 +21,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         progress: !a.quiet,
         cancel: Some(gearsweep_sweep::interrupt_flag()?),
         max_chains: None,
+        max_basin_points: None,
         lanes: a.lanes,
     };
     match gearsweep_sweep::run(&source, &opts) {

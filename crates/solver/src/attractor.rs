@@ -662,7 +662,16 @@ pub fn survey<W: Workers>(
     n: usize,
     workers: &W,
 ) -> (Catalogue, Vec<Outcome>) {
-    let mut catalogue = Catalogue::new(settings, dim);
+    survey_from(Catalogue::new(settings, dim), n, workers)
+}
+
+/// [`survey`] from a catalogue that already holds some attractors (the design attractor of a
+/// disturbance survey is attractor 0).
+pub fn survey_from<W: Workers>(
+    mut catalogue: Catalogue,
+    n: usize,
+    workers: &W,
+) -> (Catalogue, Vec<Outcome>) {
     let mut out: Vec<Option<Outcome>> = vec![None; n];
     let all: Vec<usize> = (0..n).collect();
     let analyse = |ids: &[usize], catalogue: &mut Catalogue, out: &mut Vec<Option<Outcome>>| {

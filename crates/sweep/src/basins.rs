@@ -202,14 +202,15 @@ pub fn attractor_label(a: &Attractor, fraction: f64) -> String {
 }
 
 /// The rayon workers of a survey: each thread its analyzer, shooting and labeller.
-struct PoolWorkers<'a> {
+pub(crate) struct PoolWorkers<'a> {
     pool: &'a rayon::ThreadPool,
     model: &'a Built,
     starts: &'a [Vec<f64>],
     analysis: &'a AnalysisSettings,
     integrator: &'a Settings,
     attractors: &'a AttractorSettings,
-    checkpoints: &'a Checkpoints,
+    /// Placement checkpoints (basin images; a sweep checkpoints whole points instead).
+    checkpoints: Option<&'a Checkpoints>,
     progress: &'a Progress,
     chunk: usize,
     /// Chunks computed so far, and the budget of them (`stop_after_chunks`).
@@ -220,7 +221,33 @@ struct PoolWorkers<'a> {
     interrupted: std::sync::atomic::AtomicBool,
 }
 
-impl PoolWorkers<'_> {
+impl<'a> PoolWorkers<'a> {
+    /// Workers without checkpoints or a budget (a sweep's basin stage checkpoints points).
+    pub(crate) fn new(
+        pool: &'a rayon::ThreadPool,
+        model: &'a Built,
+        starts: &'a [Vec<f64>],
+        analysis: &'a AnalysisSettings,
+        integrator: &'a Settings,
+        attractors: &'a AttractorSettings,
+        progress: &'a Progress,
+    ) -> PoolWorkers<'a> {
+        PoolWorkers {
+            pool,
+            model,
+            starts,
+            analysis,
+            integrator,
+            attractors,
+            checkpoints: None,
+            progress,
+            chunk: usize::MAX,
+            computed: Default::default(),
+            budget: usize::MAX,
+            interrupted: Default::default(),
+        }
+    }
+
     fn dims(&self) -> (usize, usize) {
         (self.model.model().dim(), self.model.model().n_events())
     }
@@ -259,10 +286,10 @@ impl Workers for PoolWorkers<'_> {
 
     fn place(&self, catalogue: &Catalogue, ids: &[usize]) -> Vec<Placement> {
         let (dim, n_events) = self.dims();
-        let key = self.checkpoints.key(catalogue);
+        let key = self.checkpoints.map_or(0, |c| c.key(catalogue));
         let mut out = Vec::with_capacity(ids.len());
         for chunk in ids.chunks(self.chunk) {
-            if let Some(saved) = self.checkpoints.load(key, chunk) {
+            if let Some(saved) = self.checkpoints.and_then(|c| c.load(key, chunk)) {
                 self.progress.inc(chunk.len() as u64);
                 out.extend(saved);
                 continue;
@@ -294,7 +321,9 @@ impl Workers for PoolWorkers<'_> {
                     )
                     .collect()
             });
-            self.checkpoints.save(key, chunk, &placed);
+            if let Some(c) = self.checkpoints {
+                c.save(key, chunk, &placed);
+            }
             out.extend(placed);
         }
         out
@@ -530,7 +559,7 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
         analysis: &job.analysis,
         integrator: &job.integrator,
         attractors: &job.attractors,
-        checkpoints: &checkpoints,
+        checkpoints: Some(&checkpoints),
         progress: &progress,
         chunk: if opts.chunk == 0 { CHUNK } else { opts.chunk },
         computed: Default::default(),
@@ -539,9 +568,15 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
     };
     let (catalogue, outcomes) = survey(job.attractors, dim, starts.len(), &workers);
     progress.finish();
-    if workers.interrupted.load(std::sync::atomic::Ordering::Relaxed) {
+    if workers
+        .interrupted
+        .load(std::sync::atomic::Ordering::Relaxed)
+    {
         return Err(SweepError::Interrupted {
-            done: workers.budget + checkpoints.reused.load(std::sync::atomic::Ordering::Relaxed),
+            done: workers.budget
+                + checkpoints
+                    .reused
+                    .load(std::sync::atomic::Ordering::Relaxed),
             total: starts.len().div_ceil(workers.chunk),
             dir: parts,
         });

@@ -52,6 +52,9 @@ pub struct RunOptions {
     /// Stop after computing this many chains in this invocation (then as if interrupted):
     /// splits a long sweep into sessions, and lets tests interrupt at a known point.
     pub max_chains: Option<usize>,
+    /// `mode = "basins"`: stop after surveying this many points in this invocation (then as if
+    /// interrupted; finished points are kept for `resume`).
+    pub max_basin_points: Option<usize>,
     /// Whether the points are analysed in SIMD-lane batches ([`gearsweep_solver::batch`]): the
     /// same rows bit for bit either way, so this is only about speed.
     pub lanes: Lanes,
@@ -321,6 +324,19 @@ where
             let mut s = summary.finish();
             s.poincare_rows = OpenedFile::open(&dest_p)?.rows;
             s.files = vec![dest_r, dest_p];
+            // A run killed in its basin stage: the sweep is done, the survey resumes.
+            if let (Some(bp), None) = (&plan.basins, opts.shard) {
+                if !out.join("attractors.parquet").exists() {
+                    let meta = result_metadata(&base_meta, &range, total, shard);
+                    progress_note(opts, "resuming the attractor survey (mode = \"basins\")");
+                    let b = crate::attractors::run(plan, bp, &out, &meta, opts)?;
+                    s.files.extend(b.files.iter().cloned());
+                    s.basins = Some(b);
+                    s.files.extend(crate::pictures::write_all_or_warn(&out));
+                    s.elapsed = started.elapsed();
+                    return Ok(s);
+                }
+            }
             s.elapsed = started.elapsed();
             progress_note(opts, "already complete: nothing to resume");
             return Ok(s);
@@ -508,6 +524,15 @@ where
             let o = crate::orbits::run(plan, &out, &meta, opts.progress)?;
             s.files.extend(o.files.iter().cloned());
             s.orbits = Some(o);
+        }
+        if let Some(bp) = &plan.basins {
+            progress_note(
+                opts,
+                "surveying the attractors of every point (mode = \"basins\")",
+            );
+            let b = crate::attractors::run(plan, bp, &out, &meta, opts)?;
+            s.files.extend(b.files.iter().cloned());
+            s.basins = Some(b);
         }
         s.files.extend(crate::pictures::write_all_or_warn(&out));
     }

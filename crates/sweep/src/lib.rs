@@ -71,6 +71,7 @@
 //! let err = plan::load(&source).unwrap_err().to_string();
 //! assert!(err.contains("model.family") && err.contains("duffing"));
 //! ```
+pub mod attractors;
 pub mod basins;
 pub mod error;
 pub mod execute;

@@ -91,6 +91,9 @@ pub enum Mode {
     /// A continuation sweep, then periodic orbits continued from its attractors
     /// ([`crate::orbits`]).
     Orbits,
+    /// A continuation sweep, then the attractors and basin fractions of every point, matched
+    /// along the sweep ([`crate::basins`]).
+    Basins,
 }
 
 impl Mode {
@@ -100,6 +103,7 @@ impl Mode {
             Mode::Continuation => "continuation",
             Mode::Multistart => "multistart",
             Mode::Orbits => "orbits",
+            Mode::Basins => "basins",
         }
     }
 }
@@ -199,7 +203,31 @@ pub struct Plan {
     pub row_group_rows: usize,
     /// `mode = "orbits"`: how to continue the periodic orbits.
     pub orbits: Option<OrbitsPlan>,
+    /// `mode = "basins"`: the starts and rules of the attractor survey at every point.
+    pub basins: Option<BasinsPlan>,
     block: usize,
+}
+
+/// Where the starts of a basin survey come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BasinStarts {
+    /// Each listed component `(index, lo, hi)` uniform in its range, the others at the initial
+    /// state.
+    Box(Vec<(usize, f64, f64)>),
+    /// The state of the attractor reached from the initial state, each listed component moved
+    /// by a uniform amount in `[−size, size]`.
+    Disturbance { size: f64, components: Vec<usize> },
+}
+
+/// The attractor survey of `mode = "basins"`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BasinsPlan {
+    pub starts: usize,
+    pub seed: u64,
+    pub source: BasinStarts,
+    pub settings: gearsweep_solver::attractor::AttractorSettings,
+    /// Attractors of neighbouring points closer than this are one (see [`crate::basins`]).
+    pub match_tolerance: f64,
 }
 
 /// The orbit continuation of `mode = "orbits"`.
@@ -447,10 +475,17 @@ impl Plan {
         let mode = match cx.word(
             &run.and_then(|r| r.mode.clone()),
             "run.mode",
-            &["independent", "continuation", "multistart", "orbits"],
+            &[
+                "independent",
+                "continuation",
+                "multistart",
+                "orbits",
+                "basins",
+            ],
         )? {
             Some("continuation") => Mode::Continuation,
             Some("orbits") => Mode::Orbits,
+            Some("basins") => Mode::Basins,
             Some("multistart") => Mode::Multistart,
             _ => Mode::Independent,
         };
@@ -465,7 +500,7 @@ impl Plan {
             }
         };
         let directions_raw = run.and_then(|r| r.directions.clone());
-        if mode != Mode::Orbits {
+        if mode != Mode::Orbits && mode != Mode::Basins {
             only_in(
                 directions_raw.as_ref().map(|s| s.span()),
                 "run.directions",
@@ -593,6 +628,32 @@ impl Plan {
             _ => None,
         };
 
+        // [basins]
+        let basins = match (&raw.basins, mode) {
+            (Some(b), m) if m != Mode::Basins => {
+                return Err(cx.err(
+                    Some(b.span()),
+                    "basins",
+                    "only allowed with run.mode = \"basins\"",
+                ))
+            }
+            (b, Mode::Basins) => {
+                if axes.len() > 2 {
+                    return Err(cx.err(
+                        raw.axes.get(2).map(|a| a.span()),
+                        "axis",
+                        format!(
+                            "run.mode = \"basins\" matches attractors along one or two axes, not {}",
+                            axes.len()
+                        ),
+                    ));
+                }
+                let b = b.as_ref().map(|b| b.get_ref());
+                Some(Self::basins(&cx, b, &family.state_names())?)
+            }
+            _ => None,
+        };
+
         let mut plan = Plan {
             name: name.to_string(),
             source: source.to_string(),
@@ -613,11 +674,129 @@ impl Plan {
             out_dir,
             row_group_rows,
             orbits,
+            basins,
             block: 1,
         };
         let tasks = plan.n_points() * plan.starts as usize;
         plan.block = tasks.div_ceil(MAX_BLOCK_CHAINS).max(1);
         Ok(plan)
+    }
+
+    fn basins(
+        cx: &Ctx,
+        b: Option<&crate::spec::BasinsSection>,
+        names: &[String],
+    ) -> Result<BasinsPlan, SpecError> {
+        let mut settings = gearsweep_solver::attractor::AttractorSettings::default();
+        let starts = match b {
+            Some(b) => cx.count(&b.starts, "basins.starts", 2)?.unwrap_or(100),
+            None => 100,
+        } as usize;
+        let seed = match b.and_then(|b| b.seed.as_ref()) {
+            Some(s) if *s.get_ref() < 0 => {
+                return Err(cx.err(
+                    Some(s.span()),
+                    "basins.seed",
+                    format!("{} is out of range: must be an integer ≥ 0", s.get_ref()),
+                ))
+            }
+            Some(s) => *s.get_ref() as u64,
+            None => 0,
+        };
+        let component = |name: &str, span: Range<usize>, field: &str| {
+            names.iter().position(|n| n == name).ok_or_else(|| {
+                cx.err(
+                    Some(span),
+                    field,
+                    format!(
+                        "unknown state component `{name}`; allowed values: {}",
+                        names.join(", ")
+                    ),
+                )
+            })
+        };
+        let region = b.and_then(|b| b.region.as_ref());
+        let disturbance = b.and_then(|b| b.disturbance.as_ref());
+        let source = match (region, disturbance) {
+            (Some(r), Some(_)) => {
+                return Err(cx.err(
+                    Some(r.span()),
+                    "basins.box",
+                    "give either basins.box (random starts) or basins.disturbance, not both",
+                ))
+            }
+            (Some(r), None) => {
+                let mut list = Vec::new();
+                for (name, range) in r.get_ref() {
+                    let field = format!("basins.box.{name}");
+                    let i = component(name, range.span(), &field)?;
+                    let (lo, hi) = *range.get_ref();
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                        return Err(cx.err(
+                            Some(range.span()),
+                            &field,
+                            format!("[{lo}, {hi}]: need finite LO < HI"),
+                        ));
+                    }
+                    list.push((i, lo, hi));
+                }
+                if list.is_empty() {
+                    return Err(cx.err(Some(r.span()), "basins.box", "names no state component"));
+                }
+                // State order, so the draws do not depend on how the table was written.
+                list.sort_by_key(|c| c.0);
+                BasinStarts::Box(list)
+            }
+            (None, Some(d)) => {
+                let d = d.get_ref();
+                let size = *d.size.get_ref();
+                if !(size.is_finite() && size > 0.0) {
+                    return Err(cx.err(
+                        Some(d.size.span()),
+                        "basins.disturbance.size",
+                        format!("{size} is out of range: must be a finite number > 0"),
+                    ));
+                }
+                let components = match &d.components {
+                    None => (0..names.len()).collect(),
+                    Some(c) => {
+                        let mut v = Vec::new();
+                        for n in c.get_ref() {
+                            v.push(component(n, c.span(), "basins.disturbance.components")?);
+                        }
+                        v.sort_unstable();
+                        v.dedup();
+                        v
+                    }
+                };
+                BasinStarts::Disturbance { size, components }
+            }
+            (None, None) => {
+                return Err(cx.err(
+                    None,
+                    "basins",
+                    "run.mode = \"basins\" needs basins.box (random starts in a box of state \
+                     components) or basins.disturbance (starts around the attractor reached \
+                     from run.initial_state)",
+                ))
+            }
+        };
+        let mut match_tolerance = 0.2;
+        if let Some(b) = b {
+            if let Some(v) = cx.positive(&b.match_tolerance, "basins.match_tolerance")? {
+                match_tolerance = v;
+            }
+            if let Some(v) = cx.count(&b.max_periods, "basins.max_periods", 1)? {
+                settings.max_periods = v;
+            }
+        }
+        Ok(BasinsPlan {
+            starts,
+            seed,
+            source,
+            settings,
+            match_tolerance,
+        })
     }
 
     fn orbits(
@@ -1310,7 +1489,9 @@ impl Plan {
     /// Number of chains.
     pub fn n_chains(&self) -> usize {
         match self.mode {
-            Mode::Continuation | Mode::Orbits => self.n_rows() * self.directions.list().len(),
+            Mode::Continuation | Mode::Orbits | Mode::Basins => {
+                self.n_rows() * self.directions.list().len()
+            }
             _ => (self.n_points() * self.starts as usize).div_ceil(self.block),
         }
     }
@@ -1318,7 +1499,7 @@ impl Plan {
     /// Chain `c` (0-based, `c < n_chains()`).
     pub fn chain(&self, c: usize) -> Chain {
         match self.mode {
-            Mode::Continuation | Mode::Orbits => {
+            Mode::Continuation | Mode::Orbits | Mode::Basins => {
                 let dirs = self.directions.list();
                 Chain::Row {
                     row: c / dirs.len(),

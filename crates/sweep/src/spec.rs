@@ -60,6 +60,39 @@ pub struct SpecFile {
     pub integrator: Option<Spanned<IntegratorSection>>,
     pub output: Option<Spanned<OutputSection>>,
     pub orbits: Option<Spanned<OrbitsSection>>,
+    pub basins: Option<Spanned<BasinsSection>>,
+}
+
+/// `[basins]`: the attractors and basin fractions of `mode = "basins"`, at every point.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BasinsSection {
+    /// Starts per point.
+    pub starts: Option<Spanned<i64>>,
+    /// Seed of the random starts (with the point and start index).
+    pub seed: Option<Spanned<i64>>,
+    /// Random starts: these state components uniform in `[lo, hi]`, the others at
+    /// `run.initial_state`.
+    #[serde(rename = "box")]
+    pub region: Option<Spanned<StartBox>>,
+    /// Disturbance starts around the attractor reached from `run.initial_state`.
+    pub disturbance: Option<Spanned<DisturbanceSection>>,
+    /// Attractors of neighbouring points closer than this (state units, floor 1) are one.
+    pub match_tolerance: Option<Spanned<f64>>,
+    /// Forcing periods the labeller integrates before a start gets the full analysis.
+    pub max_periods: Option<Spanned<i64>>,
+}
+
+/// `[basins] box`: state component name → `[lo, hi]`.
+pub type StartBox = BTreeMap<String, Spanned<(f64, f64)>>;
+
+/// `[basins] disturbance`: each start is the design attractor's state with each of
+/// `components` (default: all) moved by a uniform amount in `[−size, size]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSection {
+    pub size: Spanned<f64>,
+    pub components: Option<Spanned<Vec<String>>>,
 }
 
 /// `[orbits]`: the periodic-orbit continuation of `mode = "orbits"`.

@@ -56,6 +56,8 @@ pub struct RunSummary {
     pub label_counts: BTreeMap<(String, String), u64>,
     /// `mode = "orbits"`: the orbit stage.
     pub orbits: Option<crate::orbits::OrbitsSummary>,
+    /// `mode = "basins"`: the attractor survey of every point.
+    pub basins: Option<crate::attractors::BasinsSummary>,
 }
 
 /// Accumulates the summary from regimes batches.
@@ -240,6 +242,29 @@ impl fmt::Display for RunSummary {
             }
             for why in &o.skipped {
                 writeln!(f, "  not followed: {why}")?;
+            }
+        }
+        if let Some(b) = &self.basins {
+            let names = self.axes.join(", ");
+            writeln!(
+                f,
+                "attractors: {} along the sweep ({} points{})",
+                b.attractors,
+                b.points,
+                if b.points_reused > 0 {
+                    format!(", {} resumed", b.points_reused)
+                } else {
+                    String::new()
+                }
+            )?;
+            for (id, label, at) in &b.births {
+                writeln!(f, "  born   {id:>3} at {names} = {at:?}: {label}")?;
+            }
+            for (id, label, at) in &b.deaths {
+                writeln!(f, "  dies   {id:>3} after {names} = {at:?}: {label}")?;
+            }
+            for why in &b.failed {
+                writeln!(f, "  not surveyed: {why}")?;
             }
         }
         for p in &self.files {

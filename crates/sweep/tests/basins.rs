@@ -46,10 +46,15 @@ fn wells(out: &Path, n: usize) -> BasinJob {
 }
 
 fn bytes(dir: &Path) -> Vec<Vec<u8>> {
-    ["attractors.parquet", "starts.parquet", "basins.png", "basins.svg"]
-        .iter()
-        .map(|f| fs::read(dir.join(f)).unwrap())
-        .collect()
+    [
+        "attractors.parquet",
+        "starts.parquet",
+        "basins.png",
+        "basins.svg",
+    ]
+    .iter()
+    .map(|f| fs::read(dir.join(f)).unwrap())
+    .collect()
 }
 
 fn opts(threads: usize) -> BasinOptions {
@@ -139,7 +144,10 @@ fn bad_grids_are_named() {
     assert!(err("x=1:1:10").contains("LO = 1 must be below HI = 1"));
     assert!(err("x=2:1:10").contains("LO = 2 must be below HI = 1"));
     let e = err("q=0:1:10");
-    assert!(e.contains("unknown state component `q`") && e.contains("x, v"), "{e}");
+    assert!(
+        e.contains("unknown state component `q`") && e.contains("x, v"),
+        "{e}"
+    );
     assert!(err("x=0:1").contains("three values"));
     assert!(err("x=a:1:3").contains("LO `a` is not a finite number"));
     let same = BasinJob {
@@ -233,7 +241,10 @@ mode = "continuation"
     let contact = column::<StringArray>(&rows, "contact_label").unwrap();
     let p_omega = column::<Float64Array>(&pts, "omega_h").unwrap();
     let p_branch = column::<StringArray>(&pts, "branch").unwrap();
-    let comps: Vec<&Float64Array> = names.iter().map(|n| column::<Float64Array>(&pts, n).unwrap()).collect();
+    let comps: Vec<&Float64Array> = names
+        .iter()
+        .map(|n| column::<Float64Array>(&pts, n).unwrap())
+        .collect();
     for dir in ["up", "down"] {
         let r = (0..rows.num_rows())
             .find(|&r| (omega.value(r) - 1.85).abs() < 1e-12 && branch.value(r) == dir)
@@ -243,7 +254,11 @@ mode = "continuation"
             .find(|&k| (p_omega.value(k) - 1.85).abs() < 1e-12 && p_branch.value(k) == dir)
             .unwrap();
         let y: Vec<f64> = comps.iter().map(|c| c.value(last)).collect();
-        let (reg, per, con) = (regime.value(r), period.is_valid(r).then(|| period.value(r)), contact.value(r));
+        let (reg, per, con) = (
+            regime.value(r),
+            period.is_valid(r).then(|| period.value(r)),
+            contact.value(r),
+        );
         println!("{dir} sweep at 1.85: {reg} {per:?} {con}");
         if dir == "up" {
             assert_eq!((reg, per), ("periodic", Some(1)), "the up-sweep's period 1");
@@ -265,6 +280,223 @@ mode = "continuation"
             per != Some(1)
                 || (0..14).all(|c| (st.value(c) - y[c]).abs() <= 1e-4 * y[c].abs().max(1.0))
         });
-        assert!(found, "the {dir}-sweep's attractor ({reg} {per:?} {con}) is not among them");
+        assert!(
+            found,
+            "the {dir}-sweep's attractor ({reg} {per:?} {con}) is not among them"
+        );
     }
+}
+
+/// The two-well Duffing oscillator over γ with random starts in a box: both wells' period-1
+/// orbits keep their ids along the sweep (matched between neighbours), the fractions at every
+/// point add up, every start's row names an attractor of its point, and 1 and 2 threads write
+/// the same bytes.
+const WELLS_SWEEP: &str = r#"
+[model]
+family = "duffing"
+preset = "two-well"
+
+[[axis]]
+name = "gamma"
+linspace = [0.08, 0.12, 3]
+
+[run]
+mode = "basins"
+initial_state = [1.0, 0.0]
+
+[basins]
+starts = 120
+seed = 5
+box = { x = [-2.0, 2.0], v = [-2.0, 2.0] }
+"#;
+
+fn sweep(
+    text: &str,
+    out: &Path,
+    threads: usize,
+) -> Result<gearsweep_sweep::RunSummary, SweepError> {
+    use gearsweep_sweep::execute::{run_plan, RunOptions};
+    let plan = gearsweep_sweep::plan::Plan::from_text(text, "wells.toml", "wells").unwrap();
+    let opts = RunOptions {
+        out: Some(out.to_path_buf()),
+        threads: Some(threads),
+        ..RunOptions::default()
+    };
+    run_plan(&plan, &opts)
+}
+
+#[test]
+fn basins_mode_matches_attractors_along_the_sweep() {
+    let (a, b) = (tmp("sweep1"), tmp("sweep2"));
+    let s = sweep(WELLS_SWEEP, &a, 1).unwrap();
+    sweep(WELLS_SWEEP, &b, 2).unwrap();
+    for f in ["attractors.parquet", "starts.parquet"] {
+        assert_eq!(
+            fs::read(a.join(f)).unwrap(),
+            fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let bs = s.basins.as_ref().expect("the basin stage ran");
+    assert_eq!(bs.attractors, 2, "{bs:?}");
+    assert!(bs.births.is_empty() && bs.deaths.is_empty(), "{bs:?}");
+    let att = OpenedFile::open(&a.join("attractors.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    assert_eq!(att.num_rows(), 6);
+    let point = column::<UInt32Array>(&att, "point").unwrap();
+    let id = column::<UInt32Array>(&att, "attractor").unwrap();
+    let frac = column::<Float64Array>(&att, "fraction").unwrap();
+    let err = column::<Float64Array>(&att, "fraction_error").unwrap();
+    let state = column::<gearsweep_sweep::arrow::array::ListArray>(&att, "state").unwrap();
+    for p in 0..3u32 {
+        let rows: Vec<usize> = (0..6).filter(|&r| point.value(r) == p).collect();
+        let total: f64 = rows.iter().map(|&r| frac.value(r)).sum();
+        assert!((total - 1.0).abs() < 1e-12);
+        for &r in &rows {
+            // Each id is one well at every point: its orbit point keeps the sign of x.
+            let st = state.value(r);
+            let x = st.as_any().downcast_ref::<Float64Array>().unwrap().value(0);
+            let well = (x > 0.0) as u32;
+            let id0_well = {
+                let r0 = (0..6)
+                    .find(|&q| point.value(q) == 0 && id.value(q) == id.value(r))
+                    .unwrap();
+                let s0 = state.value(r0);
+                (s0.as_any().downcast_ref::<Float64Array>().unwrap().value(0) > 0.0) as u32
+            };
+            assert_eq!(
+                well,
+                id0_well,
+                "attractor {} changed wells at point {p}",
+                id.value(r)
+            );
+            let f = frac.value(r);
+            assert!((err.value(r) - (f * (1.0 - f) / 120.0).sqrt()).abs() < 1e-15);
+        }
+    }
+    let st = OpenedFile::open(&a.join("starts.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    assert_eq!(st.num_rows(), 360);
+    let meta = OpenedFile::open(&a.join("attractors.parquet")).unwrap();
+    assert!(meta
+        .meta("gearsweep.basins")
+        .unwrap()
+        .contains("starts=120"));
+    assert!(meta.meta("gearsweep.fingerprint").is_some());
+}
+
+/// Disturbance starts around the design attractor (the right well, reached from
+/// `initial_state`): small disturbances all return to it (basin stability 1), large ones reach
+/// the other well too.
+#[test]
+fn disturbance_starts_give_the_basin_stability() {
+    let small = WELLS_SWEEP.replace(
+        "box = { x = [-2.0, 2.0], v = [-2.0, 2.0] }",
+        "disturbance = { size = 0.05 }",
+    );
+    let large = WELLS_SWEEP.replace(
+        "box = { x = [-2.0, 2.0], v = [-2.0, 2.0] }",
+        "disturbance = { size = 2.5, components = [\"x\", \"v\"] }",
+    );
+    let read = |text: &str, name: &str| {
+        let out = tmp(name);
+        sweep(text, &out, 2).unwrap();
+        OpenedFile::open(&out.join("attractors.parquet"))
+            .unwrap()
+            .read_all()
+            .unwrap()
+    };
+    let s = read(&small, "small");
+    let local = column::<UInt32Array>(&s, "local").unwrap();
+    let frac = column::<Float64Array>(&s, "fraction").unwrap();
+    let first = column::<UInt64Array>(&s, "first_start").unwrap();
+    assert_eq!(s.num_rows(), 3, "one attractor per point");
+    for r in 0..3 {
+        assert_eq!((local.value(r), frac.value(r)), (0, 1.0));
+        // The design attractor was reached from the initial state, not from a start.
+        assert!(first.is_null(r));
+    }
+    let l = read(&large, "large");
+    let local = column::<UInt32Array>(&l, "local").unwrap();
+    let frac = column::<Float64Array>(&l, "fraction").unwrap();
+    let design: Vec<f64> = (0..l.num_rows())
+        .filter(|&r| local.value(r) == 0)
+        .map(|r| frac.value(r))
+        .collect();
+    assert_eq!(design.len(), 3);
+    assert!(design.iter().all(|&f| f < 0.95 && f > 0.3), "{design:?}");
+}
+
+/// A basin stage killed after one point resumes from its part files to the same bytes.
+#[test]
+fn basins_mode_resumes_point_by_point() {
+    use gearsweep_sweep::execute::{run_plan, RunOptions};
+    let (clean, cut) = (tmp("mode-clean"), tmp("mode-cut"));
+    sweep(WELLS_SWEEP, &clean, 2).unwrap();
+    let plan = gearsweep_sweep::plan::Plan::from_text(WELLS_SWEEP, "wells.toml", "wells").unwrap();
+    let stop = RunOptions {
+        out: Some(cut.clone()),
+        threads: Some(2),
+        max_basin_points: Some(1),
+        ..RunOptions::default()
+    };
+    assert!(matches!(
+        run_plan(&plan, &stop),
+        Err(SweepError::Interrupted { .. })
+    ));
+    assert!(!cut.join("attractors.parquet").exists());
+    let resume = RunOptions {
+        resume: true,
+        max_basin_points: None,
+        ..stop
+    };
+    let s = run_plan(&plan, &resume).unwrap();
+    assert_eq!(s.basins.as_ref().unwrap().points_reused, 1);
+    for f in ["attractors.parquet", "starts.parquet"] {
+        assert_eq!(
+            fs::read(clean.join(f)).unwrap(),
+            fs::read(cut.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+/// `[basins]` errors name the field and the allowed values.
+#[test]
+fn basins_spec_errors_name_the_field() {
+    let err = |text: &str| {
+        gearsweep_sweep::plan::Plan::from_text(text, "b.toml", "b")
+            .unwrap_err()
+            .to_string()
+    };
+    let e = err(&WELLS_SWEEP.replace("x = [-2.0, 2.0]", "q = [-2.0, 2.0]"));
+    assert!(
+        e.contains("basins.box.q") && e.contains("unknown state component `q`"),
+        "{e}"
+    );
+    let e = err(&WELLS_SWEEP.replace("x = [-2.0, 2.0]", "x = [2.0, -2.0]"));
+    assert!(
+        e.contains("basins.box.x") && e.contains("need finite LO < HI"),
+        "{e}"
+    );
+    let e = err(&WELLS_SWEEP.replace("starts = 120", "starts = 1"));
+    assert!(e.contains("basins.starts") && e.contains("≥ 2"), "{e}");
+    let e = err(&WELLS_SWEEP.replace(
+        "box = { x = [-2.0, 2.0], v = [-2.0, 2.0] }",
+        "box = { x = [-2.0, 2.0] }\ndisturbance = { size = 0.1 }",
+    ));
+    assert!(e.contains("not both"), "{e}");
+    let e = err(&WELLS_SWEEP.replace("box = { x = [-2.0, 2.0], v = [-2.0, 2.0] }", ""));
+    assert!(e.contains("needs basins.box"), "{e}");
+    let e = err(&WELLS_SWEEP.replace("mode = \"basins\"", "mode = \"independent\""));
+    assert!(e.contains("only allowed with run.mode = \"basins\""), "{e}");
+    let e = err(&WELLS_SWEEP.replace(
+        "box = { x = [-2.0, 2.0], v = [-2.0, 2.0] }",
+        "disturbance = { size = -1.0 }",
+    ));
+    assert!(e.contains("basins.disturbance.size"), "{e}");
 }
