@@ -35,6 +35,7 @@ use crate::plot::{
     BifurcationLayout, BifurcationMark, BifurcationPlot, Branch, Category, CategoryGrid, MapLayout,
     MapPlot, OrbitCurve, PlotError, Raster, RegimeClass,
 };
+use crate::plot::{write_fractions, FractionsPlot, Share};
 use crate::summary::{Interval, RunSummary, SummaryBuilder};
 use crate::zones::{zones, Zone, ZoneError};
 
@@ -891,7 +892,11 @@ pub fn zones_table(zones: &[Zone]) -> Table {
     if physical {
         header.extend(["rpm".into(), "mesh Hz".into()]);
     }
+    let with_risk = zones.iter().any(|z| z.risk.is_some());
     header.extend(["points".into(), "regimes".into(), "contact".into()]);
+    if with_risk {
+        header.push("risk (starts)".into());
+    }
     let span = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) => format!("{a:.0}–{b:.0}"),
         _ => "-".to_string(),
@@ -921,6 +926,9 @@ pub fn zones_table(zones: &[Zone]) -> Table {
             } else {
                 z.contact_summary()
             });
+            if with_risk {
+                r.push(z.risk.map_or("-".into(), crate::zones::risk_text));
+            }
             r
         })
         .collect();
@@ -931,6 +939,57 @@ fn num(x: f64) -> String {
     let s = format!("{x:.4}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     s.to_string()
+}
+
+/// The stacked basin fractions of a 1-D `mode = "basins"` run: per point (ascending axis
+/// value) its attractors' shares, and the number of attractors along the sweep; `None` without
+/// `attractors.parquet` or for other than one axis.
+#[allow(clippy::type_complexity)]
+fn basin_fractions(
+    dir: &Path,
+    axes: &[String],
+) -> Result<Option<(Vec<f64>, Vec<Vec<Share>>, usize)>, PictureError> {
+    let path = dir.join("attractors.parquet");
+    if axes.len() != 1 || !path.is_file() {
+        return Ok(None);
+    }
+    let b = crate::output::OpenedFile::open(&path)?.read_all()?;
+    let bad = |c: &str| PictureError::Column {
+        path: path.clone(),
+        column: c.to_string(),
+        problem: "missing or of an unexpected type".into(),
+    };
+    let x = crate::output::column::<Float64Array>(&b, &axes[0]).ok_or_else(|| bad(&axes[0]))?;
+    let id =
+        crate::output::column::<UInt32Array>(&b, "attractor").ok_or_else(|| bad("attractor"))?;
+    let regime = crate::output::column::<StringArray>(&b, "regime").ok_or_else(|| bad("regime"))?;
+    let period = crate::output::column::<UInt32Array>(&b, "period").ok_or_else(|| bad("period"))?;
+    let frac =
+        crate::output::column::<Float64Array>(&b, "fraction").ok_or_else(|| bad("fraction"))?;
+    let mut by: Vec<(f64, Vec<Share>)> = Vec::new();
+    let mut n_att = 0;
+    for r in 0..b.num_rows() {
+        let class = RegimeClass::classify(
+            Regime::parse(regime.value(r)).unwrap_or(Regime::Unconverged),
+            (!period.is_null(r)).then(|| period.value(r)),
+        );
+        let share = Share {
+            attractor: id.value(r),
+            fraction: frac.value(r),
+            class,
+        };
+        n_att = n_att.max(id.value(r) as usize + 1);
+        match by.iter_mut().find(|(v, _)| *v == x.value(r)) {
+            Some((_, list)) => list.push(share),
+            None => by.push((x.value(r), vec![share])),
+        }
+    }
+    by.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if by.is_empty() {
+        return Ok(None);
+    }
+    let (xs, shares) = by.into_iter().unzip();
+    Ok(Some((xs, shares, n_att)))
 }
 
 /// Write the pictures and `report.html` of the run in `dir` next to its Parquet files;
@@ -971,6 +1030,30 @@ pub fn write_all(dir: &Path) -> Result<Vec<PathBuf>, PictureError> {
             source: ImageSource::Embed(path.clone()),
         });
         files.push(path);
+    }
+    if let Some((plot_x, shares, n_att)) = basin_fractions(dir, &data.axes)? {
+        let plot = FractionsPlot {
+            x: &plot_x,
+            shares: &shares,
+            title: format!("Basin fractions against {}", data.axes[0]),
+            x_label: data.axes[0].clone(),
+            width: 1100,
+            height: 600,
+        };
+        let png = dir.join("fractions.png");
+        let svg = dir.join("fractions.svg");
+        write_fractions(&plot, &png)?;
+        write_fractions(&plot, &svg)?;
+        figures.push(ReportFigure {
+            caption: format!(
+                "Basin fractions: at each {} the share of random starts reaching each of the \
+                 {n_att} attractors along the sweep (attractors.parquet), stacked in attractor \
+                 order (an attractor keeps its place along the sweep), coloured by its regime",
+                data.axes[0]
+            ),
+            source: ImageSource::Embed(png.clone()),
+        });
+        files.extend([png, svg]);
     }
     let found = zones(dir)?;
     let mut notes = vec![format!(

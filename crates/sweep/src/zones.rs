@@ -101,6 +101,11 @@ pub struct Zone {
     pub regimes: Vec<(String, usize)>,
     /// Contact labels with their point counts, in order of first appearance.
     pub contacts: Vec<(String, usize)>,
+    /// With a basin survey next to the sweep (`attractors.parquet`, `mode = "basins"`): the
+    /// smallest and largest share, over the zone's points, of starts that end on an attractor
+    /// that is not period-1 or whose teeth separate: the risk that a start-up or disturbance
+    /// lands there.
+    pub risk: Option<(f64, f64)>,
 }
 
 fn joined(v: &[(String, usize)]) -> String {
@@ -308,10 +313,71 @@ pub fn zones_with(dir: &Path, scale: Option<SpeedScale>) -> Result<Vec<Zone>, Zo
                 separating: run.iter().filter(|r| r.flagged_contact).count(),
                 regimes,
                 contacts,
+                risk: None,
             });
         }
     }
+    if let Some(risk) = basin_risk(dir, &axes)? {
+        for z in &mut out {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            for (values, r) in &risk {
+                let on_line = z.fixed.iter().all(|(n, v)| {
+                    axes.iter()
+                        .position(|a| a == n)
+                        .is_some_and(|k| values[k] == *v)
+                });
+                let x = values[speed];
+                if on_line && x >= z.from.axis && x <= z.to.axis {
+                    lo = lo.min(*r);
+                    hi = hi.max(*r);
+                }
+            }
+            z.risk = (lo <= hi).then_some((lo, hi));
+        }
+    }
     Ok(out)
+}
+
+/// A surveyed point's axis values and its risk.
+type PointRisk = (Vec<f64>, f64);
+
+/// Per surveyed point (its axis values, in `axes` order): the share of starts ending on an
+/// attractor that is not period-1 or separates the teeth, from `attractors.parquet` in `dir`.
+fn basin_risk(dir: &Path, axes: &[String]) -> Result<Option<Vec<PointRisk>>, ZoneError> {
+    let path = dir.join("attractors.parquet");
+    if !dir.is_dir() || !path.is_file() {
+        return Ok(None);
+    }
+    let mut file = OpenedFile::open(&path)?;
+    let mut out: Vec<PointRisk> = Vec::new();
+    let mut index: HashMap<Vec<u64>, usize> = HashMap::new();
+    while let Some(batch) = file.next_batch()? {
+        let cols: Vec<&Float64Array> = axes
+            .iter()
+            .map(|a| f64_col(&batch, a, &path))
+            .collect::<Result<_, _>>()?;
+        let regime = str_col(&batch, "regime", &path)?;
+        let period = u32_col(&batch, "period", &path)?;
+        let contact = str_col(&batch, "contact_label", &path)?;
+        let fraction = f64_col(&batch, "fraction", &path)?;
+        for i in 0..batch.num_rows() {
+            let values: Vec<f64> = cols.iter().map(|c| c.value(i)).collect();
+            let at = *index
+                .entry(values.iter().map(|v| v.to_bits()).collect())
+                .or_insert_with(|| {
+                    out.push((values, 0.0));
+                    out.len() - 1
+                });
+            let period1 =
+                regime.value(i) == "periodic" && !period.is_null(i) && period.value(i) == 1;
+            let separates = !contact.is_null(i) && contact.value(i) != "no-impact";
+            if !period1 || separates {
+                out[at].1 += fraction.value(i);
+            }
+        }
+    }
+    Ok(Some(out))
 }
 
 fn count(v: &mut Vec<(String, usize)>, label: &str) {
@@ -514,6 +580,15 @@ pub fn write_parquet(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
 /// The zones as a text table, for the terminal.
 pub struct ZoneTable<'a>(pub &'a [Zone]);
 
+/// A risk range as percentages: `12–40 %`, or `12 %` when both ends agree.
+pub fn risk_text((lo, hi): (f64, f64)) -> String {
+    if (hi - lo).abs() < 0.0005 {
+        format!("{:.1} %", 100.0 * lo)
+    } else {
+        format!("{:.1}–{:.1} %", 100.0 * lo, 100.0 * hi)
+    }
+}
+
 fn num(x: f64) -> String {
     let s = format!("{x:.4}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
@@ -542,14 +617,16 @@ impl fmt::Display for ZoneTable<'_> {
             if self.0.len() == 1 { "" } else { "s" }
         )?;
         let axis = &first.axis;
+        let with_risk = self.0.iter().any(|z| z.risk.is_some());
         writeln!(
             f,
-            "{:<8} {:<20} {:<17} {:<15} {:>6}  regimes; contact",
+            "{:<8} {:<20} {:<17} {:<15} {:>6}  {}regimes; contact",
             "branch",
             format!("{axis} (clear..)"),
             "rpm",
             "mesh Hz",
-            "points"
+            "points",
+            if with_risk { "risk; " } else { "" }
         )?;
         for z in self.0 {
             let lo = z.clear_below.map_or("start".into(), |s| num(s.axis));
@@ -559,9 +636,14 @@ impl fmt::Display for ZoneTable<'_> {
             } else {
                 format!("{} {}", z.branch, z.fixed_text())
             };
+            let risk = match (with_risk, z.risk) {
+                (false, _) => String::new(),
+                (true, Some(r)) => format!("{}; ", risk_text(r)),
+                (true, None) => "-; ".into(),
+            };
             writeln!(
                 f,
-                "{:<8} {:<20} {:<17} {:<15} {:>6}  {}; {}",
+                "{:<8} {:<20} {:<17} {:<15} {:>6}  {risk}{}; {}",
                 branch,
                 format!("{}–{} ({lo}..{hi})", num(z.from.axis), num(z.to.axis)),
                 span(z.from.rpm, z.to.rpm, 0),

@@ -500,3 +500,73 @@ fn basins_spec_errors_name_the_field() {
     ));
     assert!(e.contains("basins.disturbance.size"), "{e}");
 }
+
+/// A basin survey along the paper's hysteresis: the report draws the stacked fractions, and
+/// each zone's risk is the share of starts on non-period-1 or impacting attractors, recomputed
+/// here from attractors.parquet.
+#[test]
+fn zones_gain_the_basin_risk_and_the_report_the_fractions() {
+    let out = tmp("risk");
+    let text = r#"
+[model]
+preset = "paper"
+
+[[axis]]
+name = "omega_h"
+linspace = [1.84, 1.86, 3]
+
+[run]
+mode = "basins"
+
+[basins]
+starts = 40
+seed = 3
+box = { x_n = [-1.0, 1.5], v_n = [-1.0, 1.0] }
+"#;
+    sweep(text, &out, 2).unwrap();
+    let html = fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("Basin fractions: at each omega_h"),
+        "no fractions figure"
+    );
+    assert!(html.contains("risk (starts)"), "no risk column");
+    assert!(out.join("fractions.png").is_file() && out.join("fractions.svg").is_file());
+    let att = OpenedFile::open(&out.join("attractors.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let w = column::<Float64Array>(&att, "omega_h").unwrap();
+    let regime = column::<StringArray>(&att, "regime").unwrap();
+    let period = column::<UInt32Array>(&att, "period").unwrap();
+    let contact = column::<StringArray>(&att, "contact_label").unwrap();
+    let frac = column::<Float64Array>(&att, "fraction").unwrap();
+    let risk_at = |x: f64| -> f64 {
+        (0..att.num_rows())
+            .filter(|&r| w.value(r) == x)
+            .filter(|&r| {
+                !(regime.value(r) == "periodic" && period.is_valid(r) && period.value(r) == 1)
+                    || (contact.is_valid(r) && contact.value(r) != "no-impact")
+            })
+            .map(|r| frac.value(r))
+            .sum()
+    };
+    let zones = gearsweep_sweep::zones::zones(&out).unwrap();
+    assert!(!zones.is_empty());
+    for z in &zones {
+        let (lo, hi) = z.risk.expect("every zone has a risk");
+        let inside: Vec<f64> = [1.84, 1.85, 1.86]
+            .into_iter()
+            .filter(|x| *x >= z.from.axis && *x <= z.to.axis)
+            .map(risk_at)
+            .collect();
+        let (want_lo, want_hi) = inside
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        assert!(
+            (lo - want_lo).abs() < 1e-12 && (hi - want_hi).abs() < 1e-12,
+            "{z:?}"
+        );
+    }
+}

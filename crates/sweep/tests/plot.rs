@@ -779,6 +779,49 @@ fn sample_report(dir: &Path) -> HtmlReport {
     let cols = as_columns(&data);
     let bif = dir.join("report_bifurcation.png");
     write_bifurcation(&BifurcationPlot::new(&cols), &bif).expect("write");
+    // A basin-fraction plot and a basin image in colours the diagram does not use (the
+    // unbounded class, attractor 9's palette colour), so the screenshot shows they display.
+    let fractions = dir.join("report_fractions.png");
+    let fx = [1.0, 2.0, 3.0];
+    let shares: Vec<Vec<Share>> = (0..3)
+        .map(|_| {
+            vec![Share {
+                attractor: 0,
+                fraction: 1.0,
+                class: RegimeClass::Unbounded,
+            }]
+        })
+        .collect();
+    write_fractions(
+        &FractionsPlot {
+            x: &fx,
+            shares: &shares,
+            title: "Basin fractions".into(),
+            x_label: "omega_h".into(),
+            width: 800,
+            height: 400,
+        },
+        &fractions,
+    )
+    .expect("write fractions");
+    let basins = dir.join("report_basins.png");
+    let cells = vec![9usize; 16];
+    let labels: Vec<String> = (0..10).map(|i| format!("attractor {i}")).collect();
+    write_basins(
+        &BasinPlot {
+            x: &[0.0, 1.0, 2.0, 3.0],
+            y: &[0.0, 1.0, 2.0, 3.0],
+            cells: &cells,
+            labels,
+            title: "Basins".into(),
+            x_label: "x_n".into(),
+            y_label: "v_n".into(),
+            width: 600,
+            height: 400,
+        },
+        &basins,
+    )
+    .expect("write basins");
     let table = |h: &[&str], rows: &[&[&str]]| Table {
         header: h.iter().map(|s| s.to_string()).collect(),
         rows: rows
@@ -797,10 +840,20 @@ fn sample_report(dir: &Path) -> HtmlReport {
                 &["chaotic", "150", "25.0 %"],
             ],
         ),
-        figures: vec![ReportFigure {
-            caption: "Bifurcation diagram (up and down sweeps)".into(),
-            source: ImageSource::Embed(bif),
-        }],
+        figures: vec![
+            ReportFigure {
+                caption: "Bifurcation diagram (up and down sweeps)".into(),
+                source: ImageSource::Embed(bif),
+            },
+            ReportFigure {
+                caption: "Basin fractions".into(),
+                source: ImageSource::Embed(fractions),
+            },
+            ReportFigure {
+                caption: "Basins of attraction".into(),
+                source: ImageSource::Embed(basins),
+            },
+        ],
         zones: Some(table(
             &["from (rpm)", "to (rpm)", "regime"],
             &[&["4200", "4650", "period-2"], &["5100", "5600", "chaotic"]],
@@ -871,7 +924,7 @@ fn html_report_renders_in_headless_chromium() {
         ])
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg(format!("--screenshot={}", shot.display()))
-        .arg("--window-size=1200,2000")
+        .arg("--window-size=1200,4000")
         .arg(format!("file://{}", html_path.display()))
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -892,7 +945,7 @@ fn html_report_renders_in_headless_chromium() {
     let _ = std::fs::remove_dir_all(&profile);
     let bytes = std::fs::read(&shot).expect("chromium wrote no screenshot");
     let img = png_decode::decode(&bytes).expect("decode the screenshot");
-    assert_eq!((img.width, img.height), (1200, 2000));
+    assert_eq!((img.width, img.height), (1200, 4000));
     let pixels = img.width as usize * img.height as usize;
     let non_white = (0..pixels)
         .filter(|i| img.rgb[3 * i..3 * i + 3] != WHITE)
@@ -925,6 +978,13 @@ fn html_report_renders_in_headless_chromium() {
     assert!(
         blue > 500 && orange > 500,
         "the embedded picture is not displayed"
+    );
+    let fractions_px = count(RegimeClass::Unbounded.rgb());
+    let basins_px = count(gearsweep_sweep::plot::basins::attractor_rgb(9));
+    eprintln!("basin fractions px {fractions_px}, basin image px {basins_px}");
+    assert!(
+        fractions_px > 5000 && basins_px > 5000,
+        "the basin pictures are not displayed"
     );
 }
 

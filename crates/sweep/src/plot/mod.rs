@@ -9,12 +9,14 @@
 //! - [`basins`]: a basin image, each start's cell coloured by its attractor.
 //! - [`regime_map`]: categorical heat maps (regime with period, contact label) for 2-D sweeps.
 //! - [`point_figure`]: the paper's per-point panels and the support displacements.
+//! - [`fractions`]: stacked basin fractions against the swept parameter.
 //! - [`floquet`]: a periodic orbit's Floquet multipliers with the unit circle, and its phase plane.
 //! - [`html`]: the one-page static HTML report.
 
 pub mod basins;
 pub mod bifurcation;
 pub mod floquet;
+pub mod fractions;
 pub mod html;
 pub mod point_figure;
 pub mod regime_map;
@@ -33,6 +35,7 @@ pub use bifurcation::{
     BifurcationPlot, Branch, OrbitCurve,
 };
 pub use floquet::{render_floquet_figure, write_floquet_figure, FloquetFigure, FloquetLayout};
+pub use fractions::{render_fractions, write_fractions, FractionsLayout, FractionsPlot, Share};
 pub use html::{render_html, write_html, HtmlReport, ImageSource, ReportFigure, Table};
 pub use point_figure::{
     render_point_figure, render_support_figure, write_point_figure, write_support_figure,
