@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Basin images: starts per second with early termination (the default) against every start
-# analysed in full (`--max-periods 1`: the labeller gives up at once), side by side in one run,
-# alternating REPEATS times (default 2), best time of each; the paper pair at ω_h = 1.85 over
-# x_n × v_n on an N × N grid (default 40), on all cores. Both must find the same attractors;
-# the share of starts whose attractor differs is printed (early termination is a finite-time
-# judgement: a chaotic transient longer than `cloud_after` is placed on the chaos).
+# Basin images: starts per second with early termination in SIMD lanes (`--lanes on`, the
+# default where the CPU has AVX2 + FMA) and one start at a time (`--lanes off`), alternating
+# REPEATS times (default 2), best time of each, and once with every start analysed in full
+# (`--max-periods 1`: the labeller gives up at once); the paper pair at ω_h = 1.85 over
+# x_n × v_n on an N × N grid (default 40), on all cores. Lanes on and off must write the same
+# bytes. The full analysis finds the same attractors; the share of starts whose attractor
+# differs is printed (early termination is a finite-time judgement: a chaotic transient longer
+# than `cloud_after` is placed on the chaos).
 #
 #   scripts/bench-basins.sh [N] [REPEATS]
 set -euo pipefail
@@ -18,21 +20,27 @@ trap 'rm -rf "$work"' EXIT
 args=(basins --omega 1.85 --grid "x_n=-1:1.5:$n" --grid "v_n=-1:1:$n" --quiet)
 t() { local s e; s=$(date +%s.%N); "$@" > /dev/null; e=$(date +%s.%N); python3 -c "print($e - $s)"; }
 best() { python3 -c "import sys; print(min(float(x) for x in sys.argv[1:]))" "$@"; }
-te=() tf=()
+te=() to=()
 for r in $(seq 1 "$repeats"); do
-  rm -rf "$work/e" "$work/f"
-  te+=("$(t "$bin" "${args[@]}" --out "$work/e")")
-  tf+=("$(t "$bin" "${args[@]}" --out "$work/f" --max-periods 1)")
+  rm -rf "$work/e" "$work/o"
+  te+=("$(t "$bin" "${args[@]}" --out "$work/e" --lanes on)")
+  to+=("$(t "$bin" "${args[@]}" --out "$work/o" --lanes off)")
 done
+for f in attractors.parquet starts.parquet basins.png; do
+  cmp -s "$work/e/$f" "$work/o/$f" || { echo "lanes on and off differ in $f"; exit 1; }
+done
+f=$(t "$bin" "${args[@]}" --out "$work/f" --max-periods 1 --lanes off)
 e=$(best "${te[@]}")
-f=$(best "${tf[@]}")
-python3 - "$work" "$n" "$e" "$f" <<'PY'
+o=$(best "${to[@]}")
+python3 - "$work" "$n" "$e" "$f" "$o" <<'PY'
 import sys
 import pyarrow.parquet as pq
-work, n, e, f = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
+work, n, e, f, o = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
 starts = n * n
-print(f"{starts} starts: early termination {e:.1f} s ({starts / e:.0f} starts/s), "
-      f"full analysis of every start {f:.1f} s ({starts / f:.0f} starts/s): {f / e:.2f}x")
+print(f"{starts} starts: early termination in lanes {e:.1f} s ({starts / e:.0f} starts/s), "
+      f"one at a time {o:.1f} s ({starts / o:.0f} starts/s): lanes {o / e:.2f}x, same bytes")
+print(f"full analysis of every start {f:.1f} s ({starts / f:.0f} starts/s): "
+      f"early termination {f / o:.2f}x (both one at a time)")
 def kinds(d):
     t = pq.read_table(f"{work}/{d}/attractors.parquet").to_pandas()
     return t, [(r.regime, r.period if r.regime == "periodic" else None, r.contact_label)

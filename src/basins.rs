@@ -60,6 +60,9 @@ pub fn run(a: &BasinsArgs) -> Result<ExitCode> {
         }
         (integrator.rtol, integrator.atol) = (t, t);
     }
+    if a.chunk == 0 {
+        bail!("--chunk 0: need at least 1 start per checkpoint");
+    }
     let mut analysis = AnalysisSettings::default();
     if let Some(n) = a.transient {
         analysis.max_transient_periods = n;
@@ -85,6 +88,8 @@ pub fn run(a: &BasinsArgs) -> Result<ExitCode> {
         threads: a.threads,
         resume: a.resume,
         progress: !a.quiet,
+        lanes: a.lanes,
+        chunk: a.chunk,
         ..BasinOptions::default()
     };
     let s = run_basins(&job, &opts)?;

@@ -123,6 +123,9 @@ pub struct BasinsArgs {
     /// Continue a killed run from its checkpoints (the same job only).
     #[arg(long)]
     pub resume: bool,
+    /// Starts per checkpoint: a killed run loses at most this many placements.
+    #[arg(long, value_name = "N", default_value_t = 2048)]
+    pub chunk: usize,
     /// Transient budget of the full analyses, in forcing periods.
     #[arg(long)]
     pub transient: Option<u32>,
@@ -132,6 +135,11 @@ pub struct BasinsArgs {
     /// Relative and absolute tolerance of the integrator (default 1e-9).
     #[arg(long)]
     pub tol: Option<f64>,
+    /// Place starts 8 at a time, one per SIMD lane (`auto`: when the CPU has AVX2 + FMA and
+    /// the model batches); the same bytes either way.
+    #[arg(long, value_name = "auto|on|off", default_value = "auto",
+          value_parser = gearsweep_sweep::Lanes::parse)]
+    pub lanes: gearsweep_sweep::Lanes,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,

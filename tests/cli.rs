@@ -357,3 +357,101 @@ fn families_are_listed_and_their_errors_are_clear() {
     assert_ne!(code, 0, "{err}");
     assert!(err.contains("--omega"), "{err}");
 }
+
+/// `gearsweep basins` killed with SIGKILL after its first checkpoint, then resumed: the same
+/// files, byte for byte, as an uninterrupted run; bad grids are errors naming the argument.
+#[test]
+fn basins_killed_then_resumed_writes_the_same_bytes() {
+    let base = std::env::temp_dir().join(format!("gearsweep-cli-basins-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let (clean, cut) = (base.join("clean"), base.join("cut"));
+    let args = |out: &std::path::Path| -> Vec<String> {
+        [
+            "basins",
+            "--family",
+            "duffing",
+            "--preset",
+            "two-well",
+            "--set",
+            "gamma=0.1",
+            "--omega",
+            "1.2",
+            "--grid",
+            "x=-2:2:40",
+            "--grid",
+            "v=-2:2:40",
+            "--threads",
+            "1",
+            "--chunk",
+            "100",
+            "--quiet",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
+    };
+    let run = |a: &[String]| {
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        gearsweep(&refs)
+    };
+    let (code, _, err) = run(&args(&clean));
+    assert_eq!(code, 0, "{err}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gearsweep"))
+        .args(args(&cut))
+        .spawn()
+        .unwrap();
+    let parts = cut.join("parts");
+    let t0 = std::time::Instant::now();
+    let killed = loop {
+        let n = std::fs::read_dir(&parts).map_or(0, |d| {
+            d.filter_map(Result::ok)
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".parquet"))
+                .count()
+        });
+        if n >= 1 {
+            child.kill().unwrap();
+            break true;
+        }
+        if child.try_wait().unwrap().is_some() || t0.elapsed().as_secs() > 60 {
+            break false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let _ = child.wait();
+    if killed {
+        assert!(!cut.join("attractors.parquet").exists());
+        let mut a = args(&cut);
+        a.push("--resume".into());
+        let (code, out, err) = run(&a);
+        assert_eq!(code, 0, "{err}");
+        assert!(out.contains("chunks resumed"), "{out}");
+    } else {
+        panic!("the run finished before its first checkpoint could be seen");
+    }
+    for f in [
+        "attractors.parquet",
+        "starts.parquet",
+        "basins.png",
+        "basins.svg",
+    ] {
+        assert_eq!(
+            std::fs::read(clean.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    for (grid, want) in [
+        ("x=-1:1:0", "--grid x=-1:1:0: N = 0"),
+        ("x=1:0:5", "LO = 1 must be below HI = 0"),
+        ("w=0:1:5", "unknown state component `w`"),
+    ] {
+        let (code, _, err) = gearsweep(&[
+            "basins", "--family", "duffing", "--omega", "1.2", "--grid", grid, "--grid", "v=-1:1:5",
+        ]);
+        assert_eq!(code, 2);
+        assert!(err.contains(want), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}

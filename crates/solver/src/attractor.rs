@@ -49,8 +49,10 @@
 //! assert_eq!(labeller.place(&catalogue, &m, &[-0.9, 0.1]).placed, Placed::On(left));
 //! ```
 
+use crate::integrate::lanes::Dop853Lanes;
 use crate::integrate::{AnyStepper, Settings, Stats, Stepper, StopReason};
 use crate::model::family::Built;
+use crate::model::lanes::BevelLanes;
 use crate::model::Model;
 use crate::report::{ContactLabel, PointReport, Regime};
 use crate::section::Strobe;
@@ -407,6 +409,87 @@ pub struct Placement {
     pub stats: Stats,
 }
 
+/// The placement decision for one start, fed its section points one period after another: the
+/// one rule both the scalar [`Labeller`] and the batched [`LaneLabeller`] apply.
+#[derive(Debug, Clone)]
+struct Tracker {
+    dim: usize,
+    /// Section points seen since [`Tracker::begin`].
+    k: u32,
+    /// Per aperiodic attractor: the window's distances to its cloud, a ring.
+    window: Vec<f64>,
+    /// The window's section points, a ring (`cloud_window` × dim).
+    recent: Vec<f64>,
+    hits: Vec<u32>,
+    centroid: Vec<f64>,
+}
+
+impl Tracker {
+    fn new(settings: &AttractorSettings, dim: usize) -> Tracker {
+        Tracker {
+            dim,
+            k: 0,
+            window: Vec::new(),
+            recent: vec![0.0; settings.cloud_window * dim],
+            hits: Vec::new(),
+            centroid: vec![0.0; dim],
+        }
+    }
+
+    /// Forget the last start; size for `catalogue`.
+    fn begin(&mut self, settings: &AttractorSettings, catalogue: &Catalogue) {
+        let n = catalogue.len();
+        self.k = 0;
+        self.window.clear();
+        self.window.resize(n * settings.cloud_window, 0.0);
+        self.hits.clear();
+        self.hits.resize(n, 0);
+    }
+
+    /// The next section point: `Some(id)` once it places the start on attractor `id`.
+    fn observe(
+        &mut self,
+        settings: &AttractorSettings,
+        catalogue: &Catalogue,
+        point: &[f64],
+    ) -> Option<usize> {
+        let (n, k, w) = (self.dim, self.k, settings.cloud_window);
+        self.k += 1;
+        let slot = k as usize % w;
+        self.recent[slot * n..(slot + 1) * n].copy_from_slice(point);
+        let filled = (k as usize + 1).min(w);
+        for (i, a) in catalogue.attractors().iter().enumerate() {
+            if !a.has_points() {
+                continue;
+            }
+            if a.regime == Regime::Periodic {
+                let near = a
+                    .points
+                    .chunks_exact(n)
+                    .any(|q| relative(point, q) <= settings.hit_tolerance);
+                self.hits[i] = if near { self.hits[i] + 1 } else { 0 };
+                if self.hits[i] >= settings.periodic_hits {
+                    return Some(i);
+                }
+            } else {
+                self.window[i * w + slot] = nearest(point, &a.points, n);
+                if filled == w {
+                    let mean = self.window[i * w..(i + 1) * w].iter().sum::<f64>() / w as f64;
+                    if mean <= settings.cloud_tolerance * a.size
+                        && rms_radius_with(&self.recent, n, &mut self.centroid) >= 0.5 * a.size
+                        && k >= settings.cloud_after
+                        && k % 8 == 0
+                        && !near_periodic(&self.recent, n, slot, 0.05 * a.size)
+                    {
+                        return Some(i);
+                    }
+                }
+            }
+        }
+        None
+    }
+}
+
 /// Places starts on a catalogue's attractors with early termination; owns its stepper and
 /// window, sized once (build one per worker).
 pub struct Labeller {
@@ -414,12 +497,7 @@ pub struct Labeller {
     dim: usize,
     stepper: AnyStepper,
     point: Vec<f64>,
-    /// Per aperiodic attractor: the window's distances to its cloud, a ring.
-    window: Vec<f64>,
-    /// The window's section points, a ring (`cloud_window` × dim).
-    recent: Vec<f64>,
-    hits: Vec<u32>,
-    centroid: Vec<f64>,
+    tracker: Tracker,
 }
 
 impl Labeller {
@@ -434,10 +512,7 @@ impl Labeller {
             dim,
             stepper: AnyStepper::new(integration, dim, n_events),
             point: Vec::with_capacity(dim),
-            window: Vec::new(),
-            recent: vec![0.0; settings.cloud_window * dim],
-            hits: Vec::new(),
-            centroid: vec![0.0; dim],
+            tracker: Tracker::new(settings, dim),
         }
     }
 
@@ -481,12 +556,7 @@ impl Labeller {
         let Ok(mut strobe) = Strobe::new(0.0, period) else {
             return undecided(0, Stats::default());
         };
-        let atts = catalogue.attractors();
-        let w = self.settings.cloud_window;
-        self.window.clear();
-        self.window.resize(atts.len() * w, 0.0);
-        self.hits.clear();
-        self.hits.resize(atts.len(), 0);
+        self.tracker.begin(&self.settings, catalogue);
         self.stepper.reset(0.0, y0);
         for k in 0..self.settings.max_periods {
             self.point.clear();
@@ -494,47 +564,124 @@ impl Labeller {
             if stop != StopReason::Reached || self.point.iter().any(|v| !v.is_finite()) {
                 return undecided(k + 1, self.stepper.stats());
             }
-            let slot = k as usize % w;
-            self.recent[slot * n..(slot + 1) * n].copy_from_slice(&self.point);
-            let filled = (k as usize + 1).min(w);
-            for (i, a) in atts.iter().enumerate() {
-                if !a.has_points() {
+            if let Some(i) = self.tracker.observe(&self.settings, catalogue, &self.point) {
+                return Placement {
+                    placed: Placed::On(i),
+                    periods: k + 1,
+                    stats: self.stepper.stats(),
+                };
+            }
+        }
+        undecided(self.settings.max_periods, self.stepper.stats())
+    }
+}
+
+/// The [`Labeller`] for the bevel pair with polynomial backlash, [`crate::batch::LANES`] starts
+/// at once, one per SIMD lane of [`Dop853Lanes`]: each lane follows the scalar DOP853's steps bit
+/// for bit and goes through the same [`Tracker`], so its placements equal the scalar ones
+/// exactly; a lane whose start is placed takes the next start at once.
+pub struct LaneLabeller {
+    settings: AttractorSettings,
+    stepper: Dop853Lanes<{ crate::batch::LANES }>,
+    trackers: Vec<Tracker>,
+    point: Vec<f64>,
+}
+
+impl LaneLabeller {
+    /// `None` when the integration is not DOP853 (the lanes are DOP853 only).
+    pub fn new(settings: &AttractorSettings, integration: &Settings) -> Option<LaneLabeller> {
+        if integration.method != crate::integrate::Method::Dop853 {
+            return None;
+        }
+        let dim = crate::model::bevel::DIM;
+        Some(LaneLabeller {
+            settings: *settings,
+            stepper: Dop853Lanes::new(integration, dim),
+            trackers: (0..crate::batch::LANES)
+                .map(|_| Tracker::new(settings, dim))
+                .collect(),
+            point: vec![0.0; dim],
+        })
+    }
+
+    /// Place each of `starts` (in order) on `catalogue`'s attractors, as [`Labeller::place`]
+    /// would; `None` when `model` cannot be batched (the dead-zone backlash).
+    pub fn place_all(
+        &mut self,
+        catalogue: &Catalogue,
+        model: &crate::model::bevel::BevelGear,
+        starts: &[&[f64]],
+    ) -> Option<Vec<Placement>> {
+        const L: usize = crate::batch::LANES;
+        let lanes: BevelLanes<L> = BevelLanes::new(model, false).ok()?;
+        let period = model.forcing_period()?;
+        let strobe = Strobe::new(0.0, period).ok()?;
+        let n = crate::model::bevel::DIM;
+        let mut out = vec![
+            Placement {
+                placed: Placed::Undecided,
+                periods: 0,
+                stats: Stats::default(),
+            };
+            starts.len()
+        ];
+        let mut slot: [Option<usize>; L] = [None; L];
+        let mut next = 0usize;
+        let load = |this: &mut Self, l: usize, j: usize| {
+            this.stepper.reset_lane(l, 0.0, starts[j], n);
+            this.trackers[l].begin(&this.settings, catalogue);
+            this.stepper.set_target(l, strobe.section_time(1));
+        };
+        for (l, s) in slot.iter_mut().enumerate() {
+            if next < starts.len() {
+                load(self, l, next);
+                *s = Some(next);
+                next += 1;
+            }
+        }
+        while slot.iter().any(Option::is_some) {
+            let stops = self.stepper.run(&lanes, &mut |_, _| {});
+            for l in 0..L {
+                let (Some(reason), Some(j)) = (stops[l], slot[l]) else {
                     continue;
-                }
-                if a.regime == Regime::Periodic {
-                    let near = a
-                        .points
-                        .chunks_exact(n)
-                        .any(|q| relative(&self.point, q) <= self.settings.hit_tolerance);
-                    self.hits[i] = if near { self.hits[i] + 1 } else { 0 };
-                    if self.hits[i] >= self.settings.periodic_hits {
-                        return self.placed(i, k + 1);
-                    }
+                };
+                let k = self.trackers[l].k;
+                let mut done = None;
+                if reason != StopReason::Reached {
+                    done = Some(Placed::Undecided);
                 } else {
-                    self.window[i * w + slot] = nearest(&self.point, &a.points, n);
-                    if filled == w {
-                        let mean = self.window[i * w..(i + 1) * w].iter().sum::<f64>() / w as f64;
-                        if mean <= self.settings.cloud_tolerance * a.size
-                            && rms_radius_with(&self.recent, n, &mut self.centroid) >= 0.5 * a.size
-                            && k >= self.settings.cloud_after
-                            && k % 8 == 0
-                            && !near_periodic(&self.recent, n, slot, 0.05 * a.size)
-                        {
-                            return self.placed(i, k + 1);
+                    self.stepper.y_into(l, &mut self.point);
+                    if self.point.iter().any(|v| !v.is_finite()) {
+                        done = Some(Placed::Undecided);
+                    } else if let Some(i) =
+                        self.trackers[l].observe(&self.settings, catalogue, &self.point)
+                    {
+                        done = Some(Placed::On(i));
+                    } else if k + 1 >= self.settings.max_periods {
+                        done = Some(Placed::Undecided);
+                    }
+                }
+                match done {
+                    None => self
+                        .stepper
+                        .set_target(l, strobe.section_time(k as i64 + 2)),
+                    Some(placed) => {
+                        out[j] = Placement {
+                            placed,
+                            periods: k + 1,
+                            stats: self.stepper.stats(l),
+                        };
+                        slot[l] = None;
+                        if next < starts.len() {
+                            load(self, l, next);
+                            slot[l] = Some(next);
+                            next += 1;
                         }
                     }
                 }
             }
         }
-        undecided(self.settings.max_periods, self.stepper.stats())
-    }
-
-    fn placed(&self, i: usize, periods: u32) -> Placement {
-        Placement {
-            placed: Placed::On(i),
-            periods,
-            stats: self.stepper.stats(),
-        }
+        Some(out)
     }
 }
 

@@ -17,6 +17,9 @@
 //!   It owns all its scratch: build one per thread and reuse it.
 //! - [`batch::LaneAnalyzer`] does the same for 8 points at once, one per SIMD lane, with the same
 //!   numbers.
+//! - [`attractor::Catalogue`] tells coexisting attractors apart, [`attractor::Labeller`] (and
+//!   [`attractor::LaneLabeller`], 8 at a time) places a start on one with early termination,
+//!   and [`attractor::survey`] combines them into basin fractions.
 //! - [`orbit::Shooting`] refines a periodic orbit of a forced model by multiple shooting and
 //!   returns an [`orbit::Orbit`] with its Floquet multipliers and stability.
 //!

@@ -5,8 +5,8 @@
 use std::cell::RefCell;
 
 use gearsweep_solver::attractor::{
-    fractions, settle_by_shooting, survey, AttractorSettings, Catalogue, Labeller, Placed,
-    Placement, Via, Workers,
+    fractions, settle_by_shooting, survey, AttractorSettings, Catalogue, Labeller, LaneLabeller,
+    Placed, Placement, Via, Workers,
 };
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::Settings;
@@ -258,6 +258,20 @@ fn placement_agrees_with_the_full_analysis_on_the_paper_pair() {
     assert!(kinds.contains(&(Regime::Periodic, Some(1))));
     assert!(kinds.iter().any(|k| k.0 == Regime::Chaotic));
     let placed = w.place(&c, &ids);
+    // The lanes place every start exactly as the scalar labeller does: the same attractor
+    // after the same number of periods and the same steps.
+    let mut lanes = LaneLabeller::new(&AttractorSettings::default(), &integration()).unwrap();
+    let refs: Vec<&[f64]> = starts.iter().map(|s| s.as_slice()).collect();
+    let batched = lanes
+        .place_all(&c, &gear, &refs)
+        .expect("the paper pair batches");
+    for (i, (a, b)) in placed.iter().zip(&batched).enumerate() {
+        assert_eq!(
+            (a.placed, a.periods, a.stats.accepted, a.stats.rejected),
+            (b.placed, b.periods, b.stats.accepted, b.stats.rejected),
+            "start {i}: scalar and lanes differ"
+        );
+    }
     let (mut agree, mut late) = (0, 0);
     for (i, (p, f)) in placed.iter().zip(&full).enumerate() {
         let Placed::On(a) = p.placed else { continue };

@@ -201,7 +201,7 @@ pub(crate) fn run(
                     .collect()
             }
         };
-        let workers = PoolWorkers::new(
+        let mut workers = PoolWorkers::new(
             &pool,
             &model,
             &starts,
@@ -210,6 +210,11 @@ pub(crate) fn run(
             &bp.settings,
             &progress,
         );
+        workers.lanes = match opts.lanes {
+            crate::execute::Lanes::Auto => crate::execute::simd_lanes(),
+            crate::execute::Lanes::On => true,
+            crate::execute::Lanes::Off => false,
+        };
         let (catalogue, outcomes) = survey_from(catalogue, starts.len(), &workers);
         let s = PointSurvey {
             attractors: catalogue.attractors().to_vec(),

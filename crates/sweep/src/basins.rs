@@ -27,7 +27,7 @@ use rayon::prelude::*;
 
 use gearsweep_solver::attractor::{
     fractions, settle_by_shooting_built, survey, Attractor, AttractorSettings, Catalogue, Labeller,
-    Outcome, Placed, Placement, Workers,
+    LaneLabeller, Outcome, Placed, Placement, Workers,
 };
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::Settings;
@@ -157,6 +157,9 @@ pub struct BasinOptions {
     /// Stop with [`SweepError::Interrupted`] once this many placement chunks are computed (tests
     /// of resume use it in place of a kill).
     pub stop_after_chunks: Option<usize>,
+    /// Place starts in SIMD-lane batches: `Auto` when the CPU has AVX2 + FMA and the model
+    /// batches (the bevel pair with polynomial backlash). The same bytes either way.
+    pub lanes: crate::execute::Lanes,
 }
 
 /// One attractor of the image, as the summary prints it.
@@ -219,6 +222,9 @@ pub(crate) struct PoolWorkers<'a> {
     /// Set once the budget is spent: the survey then runs to its end without computing, and the
     /// run reports the interruption instead of writing results.
     interrupted: std::sync::atomic::AtomicBool,
+    /// Place starts 8 at a time, one per SIMD lane (the bevel pair with polynomial backlash):
+    /// the same placements bit for bit, so this is only about speed.
+    pub(crate) lanes: bool,
 }
 
 impl<'a> PoolWorkers<'a> {
@@ -245,6 +251,7 @@ impl<'a> PoolWorkers<'a> {
             computed: Default::default(),
             budget: usize::MAX,
             interrupted: Default::default(),
+            lanes: false,
         }
     }
 
@@ -308,19 +315,58 @@ impl Workers for PoolWorkers<'_> {
                 }));
                 continue;
             }
-            let placed: Vec<Placement> = self.pool.install(|| {
-                chunk
-                    .par_iter()
-                    .map_init(
-                        || Labeller::new(self.attractors, self.integrator, dim, n_events),
-                        |l, &i| {
-                            let p = l.place_built(catalogue, self.model, &self.starts[i]);
-                            self.progress.inc(1);
-                            p
-                        },
-                    )
-                    .collect()
-            });
+            let placed: Vec<Placement> = match (self.lanes, self.model) {
+                (true, Built::Bevel(gear))
+                    if LaneLabeller::new(self.attractors, self.integrator).is_some() =>
+                {
+                    // Groups of 4 starts per lane: enough to keep the lanes refilled, small
+                    // enough to share a chunk among the threads.
+                    let groups: Vec<Vec<Placement>> = self.pool.install(|| {
+                        chunk
+                            .par_chunks(4 * gearsweep_solver::batch::LANES)
+                            .map_init(
+                                || LaneLabeller::new(self.attractors, self.integrator),
+                                |l, group| {
+                                    let starts: Vec<&[f64]> =
+                                        group.iter().map(|&i| self.starts[i].as_slice()).collect();
+                                    let l = l.as_mut().expect("checked above");
+                                    let p = l.place_all(catalogue, gear, &starts).unwrap_or_else(
+                                        || {
+                                            // Not batchable after all: the scalar labeller.
+                                            let mut s = Labeller::new(
+                                                self.attractors,
+                                                self.integrator,
+                                                dim,
+                                                n_events,
+                                            );
+                                            starts
+                                                .iter()
+                                                .map(|y| s.place_built(catalogue, self.model, y))
+                                                .collect()
+                                        },
+                                    );
+                                    self.progress.inc(group.len() as u64);
+                                    p
+                                },
+                            )
+                            .collect()
+                    });
+                    groups.into_iter().flatten().collect()
+                }
+                _ => self.pool.install(|| {
+                    chunk
+                        .par_iter()
+                        .map_init(
+                            || Labeller::new(self.attractors, self.integrator, dim, n_events),
+                            |l, &i| {
+                                let p = l.place_built(catalogue, self.model, &self.starts[i]);
+                                self.progress.inc(1);
+                                p
+                            },
+                        )
+                        .collect()
+                }),
+            };
             if let Some(c) = self.checkpoints {
                 c.save(key, chunk, &placed);
             }
@@ -565,6 +611,11 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
         computed: Default::default(),
         budget: opts.stop_after_chunks.unwrap_or(usize::MAX),
         interrupted: Default::default(),
+        lanes: match opts.lanes {
+            crate::execute::Lanes::Auto => crate::execute::simd_lanes(),
+            crate::execute::Lanes::On => true,
+            crate::execute::Lanes::Off => false,
+        },
     };
     let (catalogue, outcomes) = survey(job.attractors, dim, starts.len(), &workers);
     progress.finish();

@@ -559,7 +559,7 @@ fn use_lanes(plan: &Plan, mode: Lanes, chains: usize, threads: usize) -> bool {
 /// Whether the batched step loop has a vector copy on this CPU (AVX2 + FMA or AVX-512). Without
 /// one it runs the baseline copy, where the model's fused multiply-adds are library calls as in
 /// the point-by-point path, so batching gains nothing.
-fn simd_lanes() -> bool {
+pub(crate) fn simd_lanes() -> bool {
     use gearsweep_solver::integrate::lanes::Kernels;
     Kernels::widest() != Kernels::Baseline
 }

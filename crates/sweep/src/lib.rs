@@ -10,6 +10,10 @@
 //! - [`output`]: the Parquet datasets (`regimes`, `poincare`) and their columns.
 //! - [`progress`], [`summary`]: what the user sees while and after it runs; [`plot`],
 //!   [`pictures`], [`zones`]: pictures and speed ranges from the output files.
+//! - [`basins`]: basin images, a 2-D grid of starts at one point labelled by the attractor
+//!   each reaches ([`basins::run_basins`], `gearsweep basins`); [`attractors`]: the same survey
+//!   at every point of a sweep (`mode = "basins"`), with attractors matched along it. Both
+//!   write `attractors.parquet` (basin fractions with standard errors) and `starts.parquet`.
 //! - [`families`]: the model families a spec may name (`[model] family`): `bevel-7dof` (the
 //!   default), `spur-1dof`, `duffing`, and a researcher's own. A family is a
 //!   [`gearsweep_solver::model::family::Family`]: it names its parameters (meanings, ranges),

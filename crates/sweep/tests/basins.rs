@@ -570,3 +570,37 @@ box = { x_n = [-1.0, 1.5], v_n = [-1.0, 1.0] }
         );
     }
 }
+
+/// Starts placed 8 at a time in SIMD lanes give the same bytes as one at a time.
+#[test]
+fn lanes_on_and_off_write_the_same_bytes() {
+    use gearsweep_sweep::Lanes;
+    let family = Families::builtin().find("bevel-7dof").unwrap();
+    let names = family.state_names();
+    let job = |out: &Path| {
+        let mut params = family.preset("paper").unwrap();
+        params.set_f64("omega_h", 1.85).unwrap();
+        BasinJob {
+            family: family.clone(),
+            params,
+            analysis: AnalysisSettings::default(),
+            integrator: Settings {
+                rtol: 1e-9,
+                atol: 1e-9,
+                ..Settings::default()
+            },
+            attractors: AttractorSettings::default(),
+            grid: [
+                GridAxis::parse("x_n=-1:1.5:10", &names).unwrap(),
+                GridAxis::parse("v_n=-1:1:10", &names).unwrap(),
+            ],
+            state: vec![0.0; 14],
+            out: out.to_path_buf(),
+        }
+    };
+    let (on, off) = (tmp("lanes-on"), tmp("lanes-off"));
+    let with = |lanes| BasinOptions { lanes, ..opts(2) };
+    run_basins(&job(&on), &with(Lanes::On)).unwrap();
+    run_basins(&job(&off), &with(Lanes::Off)).unwrap();
+    assert_eq!(bytes(&on), bytes(&off));
+}
