@@ -30,7 +30,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Err(SweepError::Interrupted { .. }) => {
-            eprintln!("interrupted: finished points are kept; run again with --resume to finish");
+            eprintln!("interrupted: finished work is kept; run again with --resume to finish");
             Ok(ExitCode::from(130))
         }
         Err(e) => Err(e.into()),

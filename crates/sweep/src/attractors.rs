@@ -44,7 +44,7 @@ use gearsweep_solver::report::{ContactLabel, Regime};
 
 use crate::basins::{attractor_label, PoolWorkers};
 use crate::error::SweepError;
-use crate::output::{column, writer_properties, AtomicParquet, OpenedFile};
+use crate::output::{column, list_field, writer_properties, AtomicParquet, OpenedFile};
 use crate::plan::{BasinStarts, BasinsPlan, Plan};
 use crate::progress::Progress;
 
@@ -134,6 +134,7 @@ pub(crate) fn run(
         if cancelled || computed >= budget {
             progress.finish();
             return Err(SweepError::Interrupted {
+                unit: "points",
                 done: p,
                 total: n,
                 dir: parts,
@@ -350,14 +351,6 @@ fn distance(a: &Attractor, b: &Attractor, dim: usize, tol: f64) -> Option<f64> {
     }
 }
 
-fn list_field(name: &str) -> Field {
-    Field::new(
-        name,
-        DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
-        false,
-    )
-}
-
 fn write(
     path: &Path,
     meta: &[(String, String)],
@@ -413,28 +406,9 @@ fn write_attractors(
     let mut fields = Vec::new();
     let mut cols: Vec<ArrayRef> = Vec::new();
     axis_columns(plan, names, &points, &mut fields, &mut cols);
-    let mut state = ListBuilder::new(Float64Builder::new());
-    for r in &rows {
-        state.values().append_slice(r.0.state(dim));
-        state.append(true);
-    }
     fields.extend([
         Field::new("attractor", DataType::UInt32, false),
         Field::new("local", DataType::UInt32, false),
-        Field::new("regime", DataType::Utf8, false),
-        Field::new("period", DataType::UInt32, true),
-        Field::new("lyapunov_max", DataType::Float64, false),
-        Field::new("lyapunov_per_period", DataType::Float64, false),
-        Field::new("floquet_max", DataType::Float64, true),
-        Field::new("contact_label", DataType::Utf8, true),
-        Field::new("xn_min", DataType::Float64, false),
-        Field::new("xn_max", DataType::Float64, false),
-        Field::new("fraction", DataType::Float64, false),
-        Field::new("fraction_error", DataType::Float64, false),
-        Field::new("starts", DataType::UInt64, false),
-        Field::new("first_start", DataType::UInt64, true),
-        Field::new("match_distance", DataType::Float64, false),
-        list_field("state"),
     ]);
     cols.extend([
         Arc::new(UInt32Array::from_iter_values(
@@ -443,41 +417,17 @@ fn write_attractors(
         Arc::new(UInt32Array::from_iter_values(
             rows.iter().map(|r| r.2 as u32),
         )),
-        Arc::new(StringArray::from_iter_values(
-            rows.iter().map(|r| r.0.regime.as_str()),
-        )),
-        Arc::new(UInt32Array::from_iter(rows.iter().map(|r| r.0.period))),
-        Arc::new(Float64Array::from_iter_values(
-            rows.iter().map(|r| r.0.lyapunov_max),
-        )),
-        Arc::new(Float64Array::from_iter_values(
-            rows.iter().map(|r| r.0.lyapunov_per_period),
-        )),
-        Arc::new(Float64Array::from_iter(
-            rows.iter().map(|r| r.0.floquet_max),
-        )),
-        Arc::new(StringArray::from_iter(rows.iter().map(|r| {
-            r.0.contact.filter(|_| r.0.has_points()).map(|c| c.as_str())
-        }))),
-        Arc::new(Float64Array::from_iter_values(
-            rows.iter().map(|r| r.0.xn_min),
-        )),
-        Arc::new(Float64Array::from_iter_values(
-            rows.iter().map(|r| r.0.xn_max),
-        )),
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.3 .1))),
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.3 .2))),
-        Arc::new(UInt64Array::from_iter_values(
-            rows.iter().map(|r| r.3 .0 as u64),
-        )),
-        // The design attractor of a disturbance survey was reached from the initial state,
-        // not from one of the starts.
-        Arc::new(UInt64Array::from_iter(rows.iter().map(|r| {
-            (r.0.first_start != usize::MAX).then_some(r.0.first_start as u64)
-        }))),
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.4))),
-        Arc::new(state.finish()),
     ]);
+    let atts: Vec<&Attractor> = rows.iter().map(|r| r.0).collect();
+    let fr: Vec<(usize, f64, f64)> = rows.iter().map(|r| r.3).collect();
+    for (f, c) in crate::basins::attractor_columns(&atts, &fr, dim) {
+        fields.push(f);
+        cols.push(c);
+    }
+    fields.push(Field::new("match_distance", DataType::Float64, false));
+    cols.push(Arc::new(Float64Array::from_iter_values(
+        rows.iter().map(|r| r.4),
+    )));
     let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?;
     write(path, meta, plan.row_group_rows, batch)
 }

@@ -37,7 +37,7 @@ use gearsweep_solver::report::{PointReport, Regime};
 
 use crate::error::SweepError;
 use crate::families::FamilyRef;
-use crate::output::{writer_properties, AtomicParquet, OpenedFile};
+use crate::output::{list_field, writer_properties, AtomicParquet, OpenedFile};
 use crate::plan::Fnv64;
 use crate::plot::{write_basins, BasinPlot};
 use crate::progress::Progress;
@@ -624,6 +624,7 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
         .load(std::sync::atomic::Ordering::Relaxed)
     {
         return Err(SweepError::Interrupted {
+            unit: "chunks of starts",
             done: workers.budget
                 + checkpoints
                     .reused
@@ -742,14 +743,6 @@ fn job_with_out(job: &BasinJob) -> BasinJob {
     }
 }
 
-fn list_field(name: &str) -> Field {
-    Field::new(
-        name,
-        DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
-        false,
-    )
-}
-
 fn write_batch(
     path: &Path,
     meta: &[(String, String)],
@@ -758,6 +751,83 @@ fn write_batch(
     let mut w = AtomicParquet::create(path, batch.schema(), writer_properties(meta, 1 << 16))?;
     w.write(&batch)?;
     w.commit()
+}
+
+/// The columns of `attractors.parquet` that describe an attractor (regime through `state`),
+/// one row per entry of `atts` with its `(starts, fraction, error)`: shared by basin images and
+/// `mode = "basins"`.
+pub(crate) fn attractor_columns(
+    atts: &[&Attractor],
+    fr: &[(usize, f64, f64)],
+    dim: usize,
+) -> Vec<(Field, ArrayRef)> {
+    let f64s = |f: &dyn Fn(&Attractor) -> f64| -> ArrayRef {
+        Arc::new(Float64Array::from_iter_values(atts.iter().map(|a| f(a))))
+    };
+    let mut state = ListBuilder::new(Float64Builder::new());
+    for a in atts {
+        state.values().append_slice(a.state(dim));
+        state.append(true);
+    }
+    vec![
+        (
+            Field::new("regime", DataType::Utf8, false),
+            Arc::new(StringArray::from_iter_values(
+                atts.iter().map(|a| a.regime.as_str()),
+            )),
+        ),
+        (
+            Field::new("period", DataType::UInt32, true),
+            Arc::new(UInt32Array::from_iter(atts.iter().map(|a| a.period))),
+        ),
+        (
+            Field::new("lyapunov_max", DataType::Float64, false),
+            f64s(&|a| a.lyapunov_max),
+        ),
+        (
+            Field::new("lyapunov_per_period", DataType::Float64, false),
+            f64s(&|a| a.lyapunov_per_period),
+        ),
+        (
+            Field::new("floquet_max", DataType::Float64, true),
+            Arc::new(Float64Array::from_iter(atts.iter().map(|a| a.floquet_max))),
+        ),
+        (
+            Field::new("contact_label", DataType::Utf8, true),
+            Arc::new(StringArray::from_iter(atts.iter().map(|a| {
+                a.contact.filter(|_| a.has_points()).map(|c| c.as_str())
+            }))),
+        ),
+        (
+            Field::new("xn_min", DataType::Float64, false),
+            f64s(&|a| a.xn_min),
+        ),
+        (
+            Field::new("xn_max", DataType::Float64, false),
+            f64s(&|a| a.xn_max),
+        ),
+        (
+            Field::new("fraction", DataType::Float64, false),
+            Arc::new(Float64Array::from_iter_values(fr.iter().map(|f| f.1))),
+        ),
+        (
+            Field::new("fraction_error", DataType::Float64, false),
+            Arc::new(Float64Array::from_iter_values(fr.iter().map(|f| f.2))),
+        ),
+        (
+            Field::new("starts", DataType::UInt64, false),
+            Arc::new(UInt64Array::from_iter_values(fr.iter().map(|f| f.0 as u64))),
+        ),
+        // The design attractor of a disturbance survey was reached from the initial state,
+        // not from one of the starts: no first start.
+        (
+            Field::new("first_start", DataType::UInt64, true),
+            Arc::new(UInt64Array::from_iter(atts.iter().map(|a| {
+                (a.first_start != usize::MAX).then_some(a.first_start as u64)
+            }))),
+        ),
+        (list_field("state"), Arc::new(state.finish())),
+    ]
 }
 
 /// `attractors.parquet`: one row per attractor of the point.
@@ -778,59 +848,13 @@ pub(crate) fn write_attractors(
         fields.push(Field::new(f, DataType::Float64, false));
         cols.push(Arc::new(Float64Array::from(vec![*w; n])));
     }
-    let mut state = ListBuilder::new(Float64Builder::new());
-    for a in atts {
-        for &v in a.state(dim) {
-            state.values().append_value(v);
-        }
-        state.append(true);
+    fields.push(Field::new("attractor", DataType::UInt32, false));
+    cols.push(Arc::new(UInt32Array::from_iter_values(0..n as u32)));
+    let rows: Vec<&Attractor> = atts.iter().collect();
+    for (f, c) in attractor_columns(&rows, fr, dim) {
+        fields.push(f);
+        cols.push(c);
     }
-    fields.extend([
-        Field::new("attractor", DataType::UInt32, false),
-        Field::new("regime", DataType::Utf8, false),
-        Field::new("period", DataType::UInt32, true),
-        Field::new("lyapunov_max", DataType::Float64, false),
-        Field::new("lyapunov_per_period", DataType::Float64, false),
-        Field::new("floquet_max", DataType::Float64, true),
-        Field::new("contact_label", DataType::Utf8, true),
-        Field::new("xn_min", DataType::Float64, false),
-        Field::new("xn_max", DataType::Float64, false),
-        Field::new("fraction", DataType::Float64, false),
-        Field::new("fraction_error", DataType::Float64, false),
-        Field::new("starts", DataType::UInt64, false),
-        Field::new("first_start", DataType::UInt64, false),
-        list_field("state"),
-    ]);
-    cols.extend([
-        Arc::new(UInt32Array::from_iter_values(0..n as u32)) as ArrayRef,
-        Arc::new(StringArray::from_iter_values(
-            atts.iter().map(|a| a.regime.as_str()),
-        )),
-        Arc::new(UInt32Array::from_iter(atts.iter().map(|a| a.period))),
-        Arc::new(Float64Array::from_iter_values(
-            atts.iter().map(|a| a.lyapunov_max),
-        )),
-        Arc::new(Float64Array::from_iter_values(
-            atts.iter().map(|a| a.lyapunov_per_period),
-        )),
-        Arc::new(Float64Array::from_iter(atts.iter().map(|a| a.floquet_max))),
-        Arc::new(StringArray::from_iter(atts.iter().map(|a| {
-            a.contact.filter(|_| a.has_points()).map(|c| c.as_str())
-        }))),
-        Arc::new(Float64Array::from_iter_values(
-            atts.iter().map(|a| a.xn_min),
-        )),
-        Arc::new(Float64Array::from_iter_values(
-            atts.iter().map(|a| a.xn_max),
-        )),
-        Arc::new(Float64Array::from_iter_values(fr.iter().map(|f| f.1))),
-        Arc::new(Float64Array::from_iter_values(fr.iter().map(|f| f.2))),
-        Arc::new(UInt64Array::from_iter_values(fr.iter().map(|f| f.0 as u64))),
-        Arc::new(UInt64Array::from_iter_values(
-            atts.iter().map(|a| a.first_start as u64),
-        )),
-        Arc::new(state.finish()),
-    ]);
     let mut meta = meta.to_vec();
     meta.push(("gearsweep.state_names".into(), names.join(",")));
     let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)?;

@@ -65,13 +65,16 @@ pub enum SweepError {
     Option(String),
 
     #[error(
-        "interrupted after {done} of {total} chains; finished chains are kept in {}: \
+        "interrupted after {done} of {total} {unit}; finished {unit} are kept in {}: \
          run again with --resume to finish",
         dir.display()
     )]
     Interrupted {
         done: usize,
         total: usize,
+        /// What was counted: `chains` (a sweep), `points` (its basin survey) or `chunks of
+        /// starts` (a basin image).
+        unit: &'static str,
         dir: PathBuf,
     },
 

@@ -460,6 +460,7 @@ where
     let computed = computed.into_inner();
     if reused + computed < range.len() {
         return Err(SweepError::Interrupted {
+            unit: "chains",
             done: reused + computed,
             total: range.len(),
             dir: parts,

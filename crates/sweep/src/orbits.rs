@@ -43,6 +43,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::output::list_field;
 use gearsweep_solver::contact::contact_shares;
 use gearsweep_solver::continuation::{Bifurcation, Branch, Continuation};
 use gearsweep_solver::model::family::Built;
@@ -420,14 +421,6 @@ fn given_seeds(plan: &Plan, op: &OrbitsPlan, skipped: &mut Vec<String>) -> Vec<S
 /// them; the label asks only whether some sample separates or hits the back side).
 fn contact_label(lo: f64, hi: f64, b: f64) -> Option<&'static str> {
     contact_shares(&[lo, hi], b).map(|c| c.label.as_str())
-}
-
-fn list_field(name: &str) -> Field {
-    Field::new(
-        name,
-        DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
-        false,
-    )
 }
 
 fn orbits_batch(

@@ -65,6 +65,15 @@ pub const STATE_COLUMNS: [&str; 14] = [
     "v_zg", "v_n",
 ];
 
+/// A non-null list-of-f64 column (states, multipliers): what pandas and polars read as lists.
+pub(crate) fn list_field(name: &str) -> Field {
+    Field::new(
+        name,
+        DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
+        false,
+    )
+}
+
 /// Number of spectral peaks written per row.
 pub const N_PEAKS: usize = 3;
 

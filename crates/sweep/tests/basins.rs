@@ -45,6 +45,31 @@ fn wells(out: &Path, n: usize) -> BasinJob {
     }
 }
 
+/// The paper pair at ω_h = 1.85 over x_n ∈ [−1, 1.5] × v_n ∈ [−1, 1], `n` × `n` starts.
+fn paper_job(out: &Path, n: usize) -> BasinJob {
+    let family = Families::builtin().find("bevel-7dof").unwrap();
+    let mut params = family.preset("paper").unwrap();
+    params.set_f64("omega_h", 1.85).unwrap();
+    let names = family.state_names();
+    BasinJob {
+        family,
+        params,
+        analysis: AnalysisSettings::default(),
+        integrator: Settings {
+            rtol: 1e-9,
+            atol: 1e-9,
+            ..Settings::default()
+        },
+        attractors: AttractorSettings::default(),
+        grid: [
+            GridAxis::parse(&format!("x_n=-1:1.5:{n}"), &names).unwrap(),
+            GridAxis::parse(&format!("v_n=-1:1:{n}"), &names).unwrap(),
+        ],
+        state: vec![0.0; 14],
+        out: out.to_path_buf(),
+    }
+}
+
 fn bytes(dir: &Path) -> Vec<Vec<u8>> {
     [
         "attractors.parquet",
@@ -201,27 +226,8 @@ mode = "continuation"
         .unwrap();
 
     let out = tmp("paper-basins");
-    let family = Families::builtin().find("bevel-7dof").unwrap();
-    let mut params = family.preset("paper").unwrap();
-    params.set_f64("omega_h", 1.85).unwrap();
-    let names = family.state_names();
-    let job = BasinJob {
-        family,
-        params,
-        analysis: AnalysisSettings::default(),
-        integrator: Settings {
-            rtol: 1e-9,
-            atol: 1e-9,
-            ..Settings::default()
-        },
-        attractors: AttractorSettings::default(),
-        grid: [
-            GridAxis::parse("x_n=-1:1.5:14", &names).unwrap(),
-            GridAxis::parse("v_n=-1:1:14", &names).unwrap(),
-        ],
-        state: vec![0.0; 14],
-        out: out.clone(),
-    };
+    let job = paper_job(&out, 14);
+    let names = job.family.state_names();
     let s = run_basins(&job, &opts(2)).unwrap();
     println!("{:?}", s.attractors);
     assert!(s.attractors.len() >= 2);
@@ -575,29 +581,7 @@ box = { x_n = [-1.0, 1.5], v_n = [-1.0, 1.0] }
 #[test]
 fn lanes_on_and_off_write_the_same_bytes() {
     use gearsweep_sweep::Lanes;
-    let family = Families::builtin().find("bevel-7dof").unwrap();
-    let names = family.state_names();
-    let job = |out: &Path| {
-        let mut params = family.preset("paper").unwrap();
-        params.set_f64("omega_h", 1.85).unwrap();
-        BasinJob {
-            family: family.clone(),
-            params,
-            analysis: AnalysisSettings::default(),
-            integrator: Settings {
-                rtol: 1e-9,
-                atol: 1e-9,
-                ..Settings::default()
-            },
-            attractors: AttractorSettings::default(),
-            grid: [
-                GridAxis::parse("x_n=-1:1.5:10", &names).unwrap(),
-                GridAxis::parse("v_n=-1:1:10", &names).unwrap(),
-            ],
-            state: vec![0.0; 14],
-            out: out.to_path_buf(),
-        }
-    };
+    let job = |out: &Path| paper_job(out, 10);
     let (on, off) = (tmp("lanes-on"), tmp("lanes-off"));
     let with = |lanes| BasinOptions { lanes, ..opts(2) };
     run_basins(&job(&on), &with(Lanes::On)).unwrap();
