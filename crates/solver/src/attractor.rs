@@ -685,16 +685,22 @@ impl LaneLabeller {
     }
 }
 
-/// A start the analysis left unconverged although its record repeats after `period` samples
-/// (a slowly settling long orbit): when shooting from its final state converges to a stable
-/// orbit of that period (or of its minimal period), the report becomes that periodic orbit, its
-/// points the orbit's and a note saying so. Other reports are left as they are.
+/// A start's periodic orbit refined by shooting from its final state, so that the catalogue
+/// compares orbits, not records:
+/// - a periodic report whose refined orbit converges, is stable and lies within
+///   [`crate::orbit::VERIFY_DISTANCE`] of the record keeps its label, its points become the
+///   orbit's (accurate to the shooting residual instead of the record's settling);
+/// - a start the analysis left unconverged although its record repeats after `period` samples
+///   (a slowly settling long orbit) becomes that periodic orbit when shooting converges to a
+///   stable one, with a note saying so.
+///
+/// Other reports, and those whose shooting fails, are left as they are.
 pub fn settle_by_shooting<M: Model + ?Sized>(
     shooting: &mut crate::orbit::Shooting,
     model: &M,
     report: &mut PointReport,
 ) {
-    let (Regime::Unconverged, Some(p)) = (report.regime, report.period) else {
+    let (Regime::Unconverged | Regime::Periodic, Some(p)) = (report.regime, report.period) else {
         return;
     };
     if report.final_state.len() != report.dim || p as usize > crate::orbit::MAX_PERIOD {
@@ -707,12 +713,21 @@ pub fn settle_by_shooting<M: Model + ?Sized>(
         return;
     }
     let n = report.dim;
-    report.regime = Regime::Periodic;
+    if report.regime == Regime::Periodic
+        && relative(orbit.point(0), &report.final_state) > crate::orbit::VERIFY_DISTANCE
+    {
+        // Another orbit than the one recorded: leave the record (the orbit check notes it).
+        return;
+    }
     report.poincare = (0..p as usize)
         .flat_map(|k| orbit.point(k)[..n].to_vec())
         .collect();
     report.floquet_max = Some(orbit.max_multiplier());
     report.orbit_residual = Some(orbit.residual);
+    if report.regime == Regime::Periodic {
+        return;
+    }
+    report.regime = Regime::Periodic;
     let note = format!(
         "settled by shooting: a stable period-{p} orbit (max |μ| = {:.4}) the transient had not \
          reached within its budget",

@@ -142,8 +142,9 @@ fn mirror_attractors_have_equal_basins() {
         assert_eq!((a.regime, a.period), (Regime::Periodic, Some(1)));
     }
     let (a, b) = (&atts[0], &atts[1]);
+    // The two orbits are mirror images.
     for (p, q) in a.points.iter().zip(&b.points) {
-        assert!((p + q).abs() < 1e-6, "not mirror images: {a:?} {b:?}");
+        assert!((p + q).abs() < 1e-10, "not mirror images: {a:?} {b:?}");
     }
     // Mirror starts through the labeller alone.
     let starts = box_starts(11, 60, &[-2.0, -2.0], &[2.0, 2.0]);
@@ -304,4 +305,31 @@ fn placement_agrees_with_the_full_analysis_on_the_paper_pair() {
         agree + late,
         starts.len()
     );
+}
+
+/// A periodic start's points are its orbit refined by shooting, not the record: a record 1e-6
+/// off the orbit (a slowly settling start) is catalogued at the orbit itself.
+#[test]
+fn catalogued_orbits_are_refined_by_shooting() {
+    let mut a = Analyzer::new(&AnalysisSettings::default(), &integration(), 2, 0).unwrap();
+    let mut sh = Shooting::new(&OrbitSettings::default(), 2, 0).unwrap();
+    let mut r = a.analyze(&WELLS, &[1.0, 0.0]);
+    assert_eq!((r.regime, r.period), (Regime::Periodic, Some(1)));
+    let exact = sh.refine(&WELLS, 0.0, &r.final_state, 1).unwrap();
+    assert!(exact.converged());
+    let truth = exact.point(0).to_vec();
+    // A record 1e-6 off the orbit.
+    r.final_state[0] += 1e-6;
+    let last = r.poincare.len() - 2;
+    r.poincare[last] += 1e-6;
+    settle_by_shooting(&mut sh, &WELLS, &mut r);
+    assert_eq!(r.poincare.len(), 2, "the orbit's one point");
+    assert!((r.poincare[0] - truth[0]).abs() < 1e-10 && (r.poincare[1] - truth[1]).abs() < 1e-10);
+    assert!(r.orbit_residual.unwrap() < 1e-10);
+    // A record far from any orbit of its period is left alone.
+    let mut far = a.analyze(&WELLS, &[1.0, 0.0]);
+    let before = far.poincare.clone();
+    far.final_state = vec![-1.0, 0.0];
+    settle_by_shooting(&mut sh, &WELLS, &mut far);
+    assert_eq!(far.poincare, before);
 }
