@@ -257,11 +257,20 @@ impl fmt::Display for RunSummary {
                     String::new()
                 }
             )?;
-            for (id, label, at) in &b.births {
-                writeln!(f, "  born   {id:>3} at {names} = {at:?}: {label}")?;
+            let at = |v: &[f64]| {
+                v.iter()
+                    .map(|x| {
+                        let s = format!("{x:.6}");
+                        s.trim_end_matches('0').trim_end_matches('.').to_string()
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            for (id, label, v) in &b.births {
+                writeln!(f, "  born   {id:>3} at {names} = {}: {label}", at(v))?;
             }
-            for (id, label, at) in &b.deaths {
-                writeln!(f, "  dies   {id:>3} after {names} = {at:?}: {label}")?;
+            for (id, label, v) in &b.deaths {
+                writeln!(f, "  dies   {id:>3} after {names} = {}: {label}", at(v))?;
             }
             for why in &b.failed {
                 writeln!(f, "  not surveyed: {why}")?;
