@@ -466,6 +466,11 @@ pub const ZONE_COLUMNS: [&str; 20] = [
     "first_contact",
 ];
 
+/// Columns added after [`ZONE_COLUMNS`] when the run has a basin survey (`mode = "basins"`):
+/// the smallest and largest share of starts at the zone's points that end on a non-period-1
+/// or impacting attractor ([`Zone::risk`]).
+pub const RISK_COLUMNS: [&str; 2] = ["risk_min", "risk_max"];
+
 /// Numbers of one zone in [`ZONE_COLUMNS`] order 3..=12 (`None` = unknown).
 fn numbers(z: &Zone) -> [Option<f64>; 10] {
     [
@@ -498,6 +503,10 @@ pub fn write_csv(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
         source,
     };
     let mut text = ZONE_COLUMNS.join(",");
+    let with_risk = zones.iter().any(|z| z.risk.is_some());
+    if with_risk {
+        text.push_str(&RISK_COLUMNS.map(|c| format!(",{c}")).concat());
+    }
     text.push('\n');
     for z in zones {
         let mut f: Vec<String> = vec![
@@ -517,6 +526,12 @@ pub fn write_csv(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
         f.push(csv_field(&z.contact_summary()));
         f.push(csv_field(z.regimes.first().map_or("", |r| r.0.as_str())));
         f.push(csv_field(z.contacts.first().map_or("", |c| c.0.as_str())));
+        if with_risk {
+            let (lo, hi) = z.risk.map_or((String::new(), String::new()), |(a, b)| {
+                (format!("{a}"), format!("{b}"))
+            });
+            f.extend([lo, hi]);
+        }
         text.push_str(&f.join(","));
         text.push('\n');
     }
@@ -540,6 +555,12 @@ pub fn write_parquet(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
     }
     for name in &ZONE_COLUMNS[16..] {
         fields.push(Field::new(*name, DataType::Utf8, false));
+    }
+    let with_risk = zones.iter().any(|z| z.risk.is_some());
+    if with_risk {
+        for name in RISK_COLUMNS {
+            fields.push(Field::new(name, DataType::Float64, true));
+        }
     }
     let schema = Arc::new(Schema::new(fields));
 
@@ -567,6 +588,14 @@ pub fn write_parquet(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
     cols.extend(nums.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
     cols.extend(counts.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
     cols.extend(labels.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
+    if with_risk {
+        cols.push(Arc::new(Float64Array::from_iter(
+            zones.iter().map(|z| z.risk.map(|r| r.0)),
+        )));
+        cols.push(Arc::new(Float64Array::from_iter(
+            zones.iter().map(|z| z.risk.map(|r| r.1)),
+        )));
+    }
     let batch = RecordBatch::try_new(schema, cols).map_err(SweepError::Encode)?;
     let meta = vec![(
         "gearsweep.zones".to_string(),

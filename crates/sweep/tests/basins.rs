@@ -558,6 +558,20 @@ box = { x_n = [-1.0, 1.5], v_n = [-1.0, 1.0] }
     };
     let zones = gearsweep_sweep::zones::zones(&out).unwrap();
     assert!(!zones.is_empty());
+    // The zone files carry it too.
+    let zp = out.join("zones.parquet");
+    gearsweep_sweep::zones::write_parquet(&zones, &zp).unwrap();
+    let zb = OpenedFile::open(&zp).unwrap().read_all().unwrap();
+    let zmax = column::<Float64Array>(&zb, "risk_max").unwrap();
+    assert_eq!(zmax.value(0), zones[0].risk.unwrap().1);
+    let zc = out.join("zones.csv");
+    gearsweep_sweep::zones::write_csv(&zones, &zc).unwrap();
+    assert!(fs::read_to_string(&zc)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with(",risk_min,risk_max"));
     for z in &zones {
         let (lo, hi) = z.risk.expect("every zone has a risk");
         let inside: Vec<f64> = [1.84, 1.85, 1.86]
