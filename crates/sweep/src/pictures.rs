@@ -897,6 +897,12 @@ pub fn zones_table(zones: &[Zone]) -> Table {
     if with_risk {
         header.push("risk (starts)".into());
     }
+    let with_edges = zones
+        .iter()
+        .any(|z| !z.edges_below.is_empty() || !z.edges_above.is_empty());
+    if with_edges {
+        header.push("located edges".into());
+    }
     let span = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) => format!("{a:.0}–{b:.0}"),
         _ => "-".to_string(),
@@ -928,6 +934,20 @@ pub fn zones_table(zones: &[Zone]) -> Table {
             });
             if with_risk {
                 r.push(z.risk.map_or("-".into(), crate::zones::risk_text));
+            }
+            if with_edges {
+                let side = |name: &str, e: &[crate::zones::Edge]| {
+                    (!e.is_empty()).then(|| format!("{name}: {}", crate::zones::edges_text(e)))
+                };
+                let parts: Vec<String> = [side("from", &z.edges_below), side("to", &z.edges_above)]
+                    .into_iter()
+                    .flatten()
+                    .collect();
+                r.push(if parts.is_empty() {
+                    "-".into()
+                } else {
+                    parts.join("; ")
+                });
             }
             r
         })

@@ -106,6 +106,33 @@ pub struct Zone {
     /// that is not period-1 or whose teeth separate: the risk that a start-up or disturbance
     /// lands there.
     pub risk: Option<(f64, f64)>,
+    /// With located bifurcations next to the sweep (`bifurcations.parquet`, `mode = "orbits"`):
+    /// those between the nearest clear point and the zone's first (last) point, which place the
+    /// zone's lower (upper) edge exactly instead of to the grid step.
+    pub edges_below: Vec<Edge>,
+    pub edges_above: Vec<Edge>,
+}
+
+/// A located bifurcation at a zone's edge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Edge {
+    /// `fold`, `period-doubling`, `neimark-sacker`, `grazing`, `branch-point`.
+    pub kind: String,
+    /// Period of the orbit it is located on.
+    pub period: u32,
+    /// Where, on the speed axis.
+    pub at: f64,
+}
+
+impl Edge {
+    pub fn text(&self) -> String {
+        format!("{} (period {}) at {:.7}", self.kind, self.period, self.at)
+    }
+}
+
+/// Edges as one text: `fold (period 1) at 1.8702400; grazing (period 1) at 1.8573194`.
+pub fn edges_text(edges: &[Edge]) -> String {
+    edges.iter().map(Edge::text).collect::<Vec<_>>().join("; ")
 }
 
 fn joined(v: &[(String, usize)]) -> String {
@@ -314,7 +341,24 @@ pub fn zones_with(dir: &Path, scale: Option<SpeedScale>) -> Result<Vec<Zone>, Zo
                 regimes,
                 contacts,
                 risk: None,
+                edges_below: Vec::new(),
+                edges_above: Vec::new(),
             });
+        }
+    }
+    if let Some(located) = located_bifurcations(dir, &axis_name)? {
+        let between = |keep: &dyn Fn(f64) -> bool| -> Vec<Edge> {
+            let mut v: Vec<Edge> = located.iter().filter(|e| keep(e.at)).cloned().collect();
+            v.sort_by(|a, b| a.at.total_cmp(&b.at));
+            v
+        };
+        for z in &mut out {
+            if let Some(b) = z.clear_below {
+                z.edges_below = between(&|x| x > b.axis && x <= z.from.axis);
+            }
+            if let Some(a) = z.clear_above {
+                z.edges_above = between(&|x| x >= z.to.axis && x < a.axis);
+            }
         }
     }
     if let Some(risk) = basin_risk(dir, &axes)? {
@@ -337,6 +381,30 @@ pub fn zones_with(dir: &Path, scale: Option<SpeedScale>) -> Result<Vec<Zone>, Zo
         }
     }
     Ok(out)
+}
+
+/// The bifurcations located along `axis` in `dir/bifurcations.parquet` (1-D `mode = "orbits"`
+/// runs), or `None` without that file.
+fn located_bifurcations(dir: &Path, axis: &str) -> Result<Option<Vec<Edge>>, ZoneError> {
+    let path = dir.join("bifurcations.parquet");
+    if !dir.is_dir() || !path.is_file() {
+        return Ok(None);
+    }
+    let mut file = OpenedFile::open(&path)?;
+    let mut out = Vec::new();
+    while let Some(batch) = file.next_batch()? {
+        let kind = str_col(&batch, "type", &path)?;
+        let period = u32_col(&batch, "period", &path)?;
+        let at = f64_col(&batch, axis, &path)?;
+        for i in 0..batch.num_rows() {
+            out.push(Edge {
+                kind: kind.value(i).to_string(),
+                period: period.value(i),
+                at: at.value(i),
+            });
+        }
+    }
+    Ok(Some(out))
 }
 
 /// A surveyed point's axis values and its risk.
@@ -471,6 +539,16 @@ pub const ZONE_COLUMNS: [&str; 20] = [
 /// or impacting attractor ([`Zone::risk`]).
 pub const RISK_COLUMNS: [&str; 2] = ["risk_min", "risk_max"];
 
+/// Columns added (after any [`RISK_COLUMNS`]) when the run has located bifurcations
+/// (`mode = "orbits"`): [`Zone::edges_below`] and [`Zone::edges_above`] as text.
+pub const EDGE_COLUMNS: [&str; 2] = ["edge_below", "edge_above"];
+
+fn has_edges(zones: &[Zone]) -> bool {
+    zones
+        .iter()
+        .any(|z| !z.edges_below.is_empty() || !z.edges_above.is_empty())
+}
+
 /// Numbers of one zone in [`ZONE_COLUMNS`] order 3..=12 (`None` = unknown).
 fn numbers(z: &Zone) -> [Option<f64>; 10] {
     [
@@ -507,6 +585,10 @@ pub fn write_csv(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
     if with_risk {
         text.push_str(&RISK_COLUMNS.map(|c| format!(",{c}")).concat());
     }
+    let with_edges = has_edges(zones);
+    if with_edges {
+        text.push_str(&EDGE_COLUMNS.map(|c| format!(",{c}")).concat());
+    }
     text.push('\n');
     for z in zones {
         let mut f: Vec<String> = vec![
@@ -531,6 +613,10 @@ pub fn write_csv(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
                 (format!("{a}"), format!("{b}"))
             });
             f.extend([lo, hi]);
+        }
+        if with_edges {
+            f.push(csv_field(&edges_text(&z.edges_below)));
+            f.push(csv_field(&edges_text(&z.edges_above)));
         }
         text.push_str(&f.join(","));
         text.push('\n');
@@ -560,6 +646,12 @@ pub fn write_parquet(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
     if with_risk {
         for name in RISK_COLUMNS {
             fields.push(Field::new(name, DataType::Float64, true));
+        }
+    }
+    let with_edges = has_edges(zones);
+    if with_edges {
+        for name in EDGE_COLUMNS {
+            fields.push(Field::new(name, DataType::Utf8, false));
         }
     }
     let schema = Arc::new(Schema::new(fields));
@@ -594,6 +686,14 @@ pub fn write_parquet(zones: &[Zone], path: &Path) -> Result<(), ZoneError> {
         )));
         cols.push(Arc::new(Float64Array::from_iter(
             zones.iter().map(|z| z.risk.map(|r| r.1)),
+        )));
+    }
+    if with_edges {
+        cols.push(Arc::new(StringArray::from_iter_values(
+            zones.iter().map(|z| edges_text(&z.edges_below)),
+        )));
+        cols.push(Arc::new(StringArray::from_iter_values(
+            zones.iter().map(|z| edges_text(&z.edges_above)),
         )));
     }
     let batch = RecordBatch::try_new(schema, cols).map_err(SweepError::Encode)?;
@@ -685,6 +785,11 @@ impl fmt::Display for ZoneTable<'_> {
                     z.contact_summary()
                 }
             )?;
+            for (side, e) in [("from", &z.edges_below), ("to", &z.edges_above)] {
+                if !e.is_empty() {
+                    writeln!(f, "         located edge {side}: {}", edges_text(e))?;
+                }
+            }
         }
         Ok(())
     }

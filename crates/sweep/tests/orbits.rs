@@ -131,6 +131,41 @@ fn duffing_orbits_locate_the_cascade_and_write_both_files() {
         let b = OpenedFile::open(&one.join(f)).unwrap().read_all().unwrap();
         assert_eq!(a, b, "{f}");
     }
+
+    // The speed ranges to avoid start at the located doubling, not at the grid point after it:
+    // the sweep leaves period 1 between γ = 0.26 and 0.27, the doubling sits at 0.2655818.
+    let zones = gearsweep_sweep::zones::zones(&out).unwrap();
+    let up = zones
+        .iter()
+        .find(|z| z.branch == "up")
+        .expect("an up-sweep zone");
+    assert!((up.from.axis - 0.27).abs() < 1e-12, "{up:?}");
+    let pd: Vec<_> = up
+        .edges_below
+        .iter()
+        .filter(|e| e.kind == "period-doubling" && e.period == 1)
+        .collect();
+    assert_eq!(pd.len(), 1, "{:?}", up.edges_below);
+    assert!((pd[0].at - 0.2655818).abs() < 2e-7, "{:?}", pd[0]);
+    let table = gearsweep_sweep::zones::ZoneTable(&zones).to_string();
+    assert!(
+        table.contains("located edge from: period-doubling (period 1) at 0.26558"),
+        "{table}"
+    );
+    let csv = out.join("zones.csv");
+    gearsweep_sweep::zones::write_csv(&zones, &csv).unwrap();
+    let text = fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.lines()
+            .next()
+            .unwrap()
+            .ends_with(",edge_below,edge_above"),
+        "{text}"
+    );
+    assert!(
+        text.contains("period-doubling (period 1) at 0.2655818"),
+        "{text}"
+    );
     let _ = fs::remove_dir_all(&out);
     let _ = fs::remove_dir_all(&one);
 }
