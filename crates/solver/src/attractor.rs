@@ -912,3 +912,69 @@ pub fn fractions(outcomes: &[Outcome], n_attractors: usize) -> Vec<(usize, f64, 
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::random::SplitMix64;
+
+    /// The modified Hausdorff distance against a naive double loop on seeded random clouds,
+    /// and on clouds whose distance is known by hand.
+    #[test]
+    fn cloud_distance_matches_a_naive_reference() {
+        // Hand cases: one point each; a cloud and its shifted copy (shift below the spacing).
+        assert_eq!(cloud_distance(&[0.0, 0.0], &[3.0, 4.0], 2), 5.0);
+        let a = [0.0, 1.0, 2.0];
+        let b = [0.1, 1.1, 2.1];
+        assert!((cloud_distance(&a, &b, 1) - 0.1).abs() < 1e-15);
+        // One stray point moves the mean, not the whole distance as it would the Hausdorff one.
+        let c = [0.0, 1.0, 2.0, 12.0];
+        assert!((cloud_distance(&a, &c, 1) - 10.0 / 4.0).abs() < 1e-12);
+        assert_eq!(cloud_distance(&a, &[], 1), f64::INFINITY);
+        let mut r = SplitMix64::new(99);
+        for _ in 0..20 {
+            let dim = 1 + (r.next_u64() % 4) as usize;
+            let (na, nb) = (
+                1 + (r.next_u64() % 30) as usize,
+                1 + (r.next_u64() % 30) as usize,
+            );
+            let a: Vec<f64> = (0..na * dim).map(|_| r.symmetric()).collect();
+            let b: Vec<f64> = (0..nb * dim).map(|_| r.symmetric() + 0.3).collect();
+            let d = |p: &[f64], q: &[f64]| {
+                p.iter()
+                    .zip(q)
+                    .map(|(x, y)| (x - y) * (x - y))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let one_way = |a: &[f64], b: &[f64]| {
+                let mut total = 0.0;
+                for p in a.chunks(dim) {
+                    let mut best = f64::INFINITY;
+                    for q in b.chunks(dim) {
+                        best = best.min(d(p, q));
+                    }
+                    total += best;
+                }
+                total / (a.len() / dim) as f64
+            };
+            let want = one_way(&a, &b).max(one_way(&b, &a));
+            assert!((cloud_distance(&a, &b, dim) - want).abs() <= 1e-12 * want.max(1.0));
+        }
+    }
+
+    #[test]
+    fn radius_fraction_and_repeats() {
+        // Four corners of the unit square about its centre: radius √0.5.
+        let sq = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0];
+        assert!((rms_radius(&sq, 2) - 0.5f64.sqrt()).abs() < 1e-15);
+        assert_eq!(fraction(25, 100), (0.25, (0.25f64 * 0.75 / 100.0).sqrt()));
+        assert!(fraction(0, 0).0.is_nan());
+        // A ring that repeats every 3 samples, and one that does not.
+        let ring: Vec<f64> = (0..12).map(|k| [0.0, 1.0, 5.0][k % 3]).collect();
+        assert!(near_periodic(&ring, 1, 11, 1e-12));
+        let mut r = SplitMix64::new(3);
+        let noise: Vec<f64> = (0..12).map(|_| r.symmetric()).collect();
+        assert!(!near_periodic(&noise, 1, 11, 1e-3));
+    }
+}
