@@ -73,14 +73,26 @@ fn four_shards_of_two_chains_merge_to_the_whole() {
         shard: Some((k, 4)),
         ..Default::default()
     };
+    let mut empty = 0;
     for k in [1, 2, 4] {
-        run(&spec, &shard(k)).expect("shard");
+        let s = run(&spec, &shard(k)).expect("shard");
+        // More shards than chains is said, and whether this shard got nothing.
+        let text = s.to_string();
+        assert!(
+            text.contains("note: 4 shards for 2 chains: 2 of the shards get no chain"),
+            "{text}"
+        );
+        let said = text.contains(&format!("shard {k} among them: its files are empty"));
+        assert_eq!(said, s.chains == 0, "{text}");
+        empty += said as usize;
     }
     match merge(&sharded) {
         Err(SweepError::MissingShards { missing, .. }) => assert_eq!(missing, vec![3]),
         other => panic!("expected shard 3 missing, got {other:?}"),
     }
-    run(&spec, &shard(3)).expect("shard 3");
+    let s3 = run(&spec, &shard(3)).expect("shard 3");
+    empty += (s3.chains == 0) as usize;
+    assert_eq!(empty, 2, "two of the four shards are empty");
     assert!(shard_path(&sharded, "regimes", 3, 4).exists());
     let s = merge(&sharded).expect("merge");
     assert_eq!(s.regime_rows, 6);

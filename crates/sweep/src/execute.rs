@@ -314,6 +314,7 @@ where
                     chains: range.len(),
                     chains_reused: range.len(),
                     shard: opts.shard,
+                    plan_chains: total,
                     ..RunSummary::default()
                 },
             );
@@ -480,6 +481,7 @@ where
             chains_computed: computed,
             chains_reused: reused,
             shard: opts.shard,
+            plan_chains: total,
             batched,
             ..RunSummary::default()
         },

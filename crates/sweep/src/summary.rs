@@ -45,6 +45,8 @@ pub struct RunSummary {
     pub chains_reused: usize,
     /// `Some((k, n))` for shard k of n.
     pub shard: Option<(usize, usize)>,
+    /// Chains of the whole plan (all shards).
+    pub plan_chains: usize,
     pub elapsed: Duration,
     /// The points computed now were analysed in SIMD-lane batches (`RunOptions::lanes`).
     pub batched: bool,
@@ -190,6 +192,24 @@ impl fmt::Display for RunSummary {
                 ""
             }
         )?;
+        if let Some((k, n)) = self.shard {
+            // A continuation is one chain per direction and a chain is never split: shards
+            // beyond the chain count have nothing to do (their files are empty, merge takes them).
+            if n > self.plan_chains {
+                writeln!(
+                    f,
+                    "note: {n} shards for {} chains: {} of the shards get no chain{} (a chain is \
+                     never split across shards; a continuation has one per direction)",
+                    self.plan_chains,
+                    n - self.plan_chains,
+                    if self.chains == 0 {
+                        format!(", shard {k} among them: its files are empty")
+                    } else {
+                        String::new()
+                    }
+                )?;
+            }
+        }
         let counts: Vec<String> = self
             .status_counts
             .iter()
