@@ -475,10 +475,12 @@ impl Tracker {
                 self.window[i * w + slot] = nearest(point, &a.points, n);
                 if filled == w {
                     let mean = self.window[i * w..(i + 1) * w].iter().sum::<f64>() / w as f64;
-                    if mean <= settings.cloud_tolerance * a.size
-                        && rms_radius_with(&self.recent, n, &mut self.centroid) >= 0.5 * a.size
-                        && k >= settings.cloud_after
+                    // The counters first: the spread and the repeat test cost a pass over the
+                    // window, and are needed only every 8th period past `cloud_after`.
+                    if k >= settings.cloud_after
                         && k % 8 == 0
+                        && mean <= settings.cloud_tolerance * a.size
+                        && rms_radius_with(&self.recent, n, &mut self.centroid) >= 0.5 * a.size
                         && !near_periodic(&self.recent, n, slot, 0.05 * a.size)
                     {
                         return Some(i);
@@ -582,20 +584,32 @@ impl Labeller {
 /// exactly; a lane whose start is placed takes the next start at once.
 pub struct LaneLabeller {
     settings: AttractorSettings,
+    /// The one operating point, in every lane; its strobe.
+    lanes: BevelLanes<{ crate::batch::LANES }>,
+    strobe: Strobe,
     stepper: Dop853Lanes<{ crate::batch::LANES }>,
     trackers: Vec<Tracker>,
     point: Vec<f64>,
 }
 
 impl LaneLabeller {
-    /// `None` when the integration is not DOP853 (the lanes are DOP853 only).
-    pub fn new(settings: &AttractorSettings, integration: &Settings) -> Option<LaneLabeller> {
+    /// A labeller for starts of `model`; `None` when they cannot be batched: an integration
+    /// other than DOP853 (the lanes are DOP853 only) or the dead-zone backlash.
+    pub fn new(
+        settings: &AttractorSettings,
+        integration: &Settings,
+        model: &crate::model::bevel::BevelGear,
+    ) -> Option<LaneLabeller> {
         if integration.method != crate::integrate::Method::Dop853 {
             return None;
         }
+        let lanes = BevelLanes::new(model, false).ok()?;
+        let strobe = Strobe::new(0.0, model.forcing_period()?).ok()?;
         let dim = crate::model::bevel::DIM;
         Some(LaneLabeller {
             settings: *settings,
+            lanes,
+            strobe,
             stepper: Dop853Lanes::new(integration, dim),
             trackers: (0..crate::batch::LANES)
                 .map(|_| Tracker::new(settings, dim))
@@ -605,17 +619,10 @@ impl LaneLabeller {
     }
 
     /// Place each of `starts` (in order) on `catalogue`'s attractors, as [`Labeller::place`]
-    /// would; `None` when `model` cannot be batched (the dead-zone backlash).
-    pub fn place_all(
-        &mut self,
-        catalogue: &Catalogue,
-        model: &crate::model::bevel::BevelGear,
-        starts: &[&[f64]],
-    ) -> Option<Vec<Placement>> {
+    /// would for the model this labeller was built for.
+    pub fn place_all(&mut self, catalogue: &Catalogue, starts: &[&[f64]]) -> Vec<Placement> {
         const L: usize = crate::batch::LANES;
-        let lanes: BevelLanes<L> = BevelLanes::new(model, false).ok()?;
-        let period = model.forcing_period()?;
-        let strobe = Strobe::new(0.0, period).ok()?;
+        let strobe = self.strobe.clone();
         let n = crate::model::bevel::DIM;
         let mut out = vec![
             Placement {
@@ -640,7 +647,7 @@ impl LaneLabeller {
             }
         }
         while slot.iter().any(Option::is_some) {
-            let stops = self.stepper.run(&lanes, &mut |_, _| {});
+            let stops = self.stepper.run(&self.lanes, &mut |_, _| {});
             for l in 0..L {
                 let (Some(reason), Some(j)) = (stops[l], slot[l]) else {
                     continue;
@@ -681,7 +688,7 @@ impl LaneLabeller {
                 }
             }
         }
-        Some(out)
+        out
     }
 }
 

@@ -261,11 +261,10 @@ fn placement_agrees_with_the_full_analysis_on_the_paper_pair() {
     let placed = w.place(&c, &ids);
     // The lanes place every start exactly as the scalar labeller does: the same attractor
     // after the same number of periods and the same steps.
-    let mut lanes = LaneLabeller::new(&AttractorSettings::default(), &integration()).unwrap();
-    let refs: Vec<&[f64]> = starts.iter().map(|s| s.as_slice()).collect();
-    let batched = lanes
-        .place_all(&c, &gear, &refs)
+    let mut lanes = LaneLabeller::new(&AttractorSettings::default(), &integration(), &gear)
         .expect("the paper pair batches");
+    let refs: Vec<&[f64]> = starts.iter().map(|s| s.as_slice()).collect();
+    let batched = lanes.place_all(&c, &refs);
     for (i, (a, b)) in placed.iter().zip(&batched).enumerate() {
         assert_eq!(
             (a.placed, a.periods, a.stats.accepted, a.stats.rejected),

@@ -44,7 +44,7 @@ use gearsweep_solver::report::{ContactLabel, Regime};
 
 use crate::basins::{attractor_label, PoolWorkers};
 use crate::error::SweepError;
-use crate::output::{column, list_field, writer_properties, AtomicParquet, OpenedFile};
+use crate::output::{column, list_field, writer_properties, OpenedFile};
 use crate::plan::{BasinStarts, BasinsPlan, Plan};
 use crate::progress::Progress;
 
@@ -159,6 +159,7 @@ pub(crate) fn run(
         let analyzer_ok = Analyzer::new(&plan.analysis, &plan.integrator, mdim, n_events);
         if let Err(e) = analyzer_ok {
             summary.failed.push(format!("point {p}: {e}"));
+            progress.inc(bp.starts as u64);
             surveys.push(None);
             continue;
         }
@@ -357,9 +358,8 @@ fn write(
     rows: usize,
     batch: RecordBatch,
 ) -> Result<PathBuf, SweepError> {
-    let mut w = AtomicParquet::create(path, batch.schema(), writer_properties(meta, rows))?;
-    w.write(&batch)?;
-    w.commit()
+    crate::output::write_file(path, &batch, writer_properties(meta, rows))?;
+    Ok(path.to_path_buf())
 }
 
 fn axis_columns(

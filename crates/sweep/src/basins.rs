@@ -37,7 +37,7 @@ use gearsweep_solver::report::{PointReport, Regime};
 
 use crate::error::SweepError;
 use crate::families::FamilyRef;
-use crate::output::{list_field, writer_properties, AtomicParquet, OpenedFile};
+use crate::output::{list_field, writer_properties, OpenedFile};
 use crate::plan::Fnv64;
 use crate::plot::{write_basins, BasinPlot};
 use crate::progress::Progress;
@@ -294,6 +294,16 @@ impl Workers for PoolWorkers<'_> {
     fn place(&self, catalogue: &Catalogue, ids: &[usize]) -> Vec<Placement> {
         let (dim, n_events) = self.dims();
         let key = self.checkpoints.map_or(0, |c| c.key(catalogue));
+        // Whether the starts batch in lanes, decided once: the bevel pair with polynomial
+        // backlash under DOP853.
+        let batched = match (self.lanes, self.model) {
+            (true, Built::Bevel(g))
+                if LaneLabeller::new(self.attractors, self.integrator, g).is_some() =>
+            {
+                Some(g)
+            }
+            _ => None,
+        };
         let mut out = Vec::with_capacity(ids.len());
         for chunk in ids.chunks(self.chunk) {
             if let Some(saved) = self.checkpoints.and_then(|c| c.load(key, chunk)) {
@@ -315,36 +325,22 @@ impl Workers for PoolWorkers<'_> {
                 }));
                 continue;
             }
-            let placed: Vec<Placement> = match (self.lanes, self.model) {
-                (true, Built::Bevel(gear))
-                    if LaneLabeller::new(self.attractors, self.integrator).is_some() =>
-                {
+            let placed: Vec<Placement> = match batched {
+                Some(gear) => {
                     // Groups of 4 starts per lane: enough to keep the lanes refilled, small
                     // enough to share a chunk among the threads.
                     let groups: Vec<Vec<Placement>> = self.pool.install(|| {
                         chunk
                             .par_chunks(4 * gearsweep_solver::batch::LANES)
                             .map_init(
-                                || LaneLabeller::new(self.attractors, self.integrator),
+                                || {
+                                    LaneLabeller::new(self.attractors, self.integrator, gear)
+                                        .expect("batchable: checked before the chunks")
+                                },
                                 |l, group| {
                                     let starts: Vec<&[f64]> =
                                         group.iter().map(|&i| self.starts[i].as_slice()).collect();
-                                    let l = l.as_mut().expect("checked above");
-                                    let p = l.place_all(catalogue, gear, &starts).unwrap_or_else(
-                                        || {
-                                            // Not batchable after all: the scalar labeller.
-                                            let mut s = Labeller::new(
-                                                self.attractors,
-                                                self.integrator,
-                                                dim,
-                                                n_events,
-                                            );
-                                            starts
-                                                .iter()
-                                                .map(|y| s.place_built(catalogue, self.model, y))
-                                                .collect()
-                                        },
-                                    );
+                                    let p = l.place_all(catalogue, &starts);
                                     self.progress.inc(group.len() as u64);
                                     p
                                 },
@@ -353,7 +349,7 @@ impl Workers for PoolWorkers<'_> {
                     });
                     groups.into_iter().flatten().collect()
                 }
-                _ => self.pool.install(|| {
+                None => self.pool.install(|| {
                     chunk
                         .par_iter()
                         .map_init(
@@ -473,11 +469,7 @@ impl Checkpoints {
                 )),
             ];
             let batch = RecordBatch::try_new(Self::schema(), cols)?;
-            let mut w =
-                AtomicParquet::create(&path, Self::schema(), writer_properties(&[], 1 << 16))?;
-            w.write(&batch)?;
-            w.commit()?;
-            Ok(())
+            crate::output::write_file(&path, &batch, writer_properties(&[], 1 << 16))
         };
         if let Err(e) = write() {
             let mut f = self.failed.lock().unwrap_or_else(|p| p.into_inner());
@@ -501,7 +493,8 @@ pub fn grid_starts(grid: &[GridAxis; 2], state: &[f64]) -> Vec<Vec<f64>> {
     out
 }
 
-/// The job as text: what its checkpoints and its files' metadata record.
+/// The job as text: what its checkpoints and its files' metadata record (not the output
+/// folder: a run moved elsewhere keeps its fingerprint).
 fn job_metadata(job: &BasinJob) -> Vec<(String, String)> {
     let params: Vec<String> = job
         .params
@@ -581,7 +574,7 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
     let pool = builder.build()?;
 
     let starts = grid_starts(&job.grid, &job.state);
-    let meta = job_metadata(&job_with_out(job));
+    let meta = job_metadata(job);
     let mut h = Fnv64::new();
     for (k, v) in &meta {
         h.write(k.as_bytes());
@@ -729,28 +722,13 @@ pub fn run_basins(job: &BasinJob, opts: &BasinOptions) -> Result<BasinSummary, S
     })
 }
 
-/// The job without its output folder: a run moved elsewhere has the same fingerprint.
-fn job_with_out(job: &BasinJob) -> BasinJob {
-    BasinJob {
-        family: job.family.clone(),
-        params: job.params.clone_box(),
-        analysis: job.analysis,
-        integrator: job.integrator,
-        attractors: job.attractors,
-        grid: job.grid.clone(),
-        state: job.state.clone(),
-        out: PathBuf::new(),
-    }
-}
-
 fn write_batch(
     path: &Path,
     meta: &[(String, String)],
     batch: RecordBatch,
 ) -> Result<PathBuf, SweepError> {
-    let mut w = AtomicParquet::create(path, batch.schema(), writer_properties(meta, 1 << 16))?;
-    w.write(&batch)?;
-    w.commit()
+    crate::output::write_file(path, &batch, writer_properties(meta, 1 << 16))?;
+    Ok(path.to_path_buf())
 }
 
 /// The columns of `attractors.parquet` that describe an attractor (regime through `state`),
