@@ -211,6 +211,13 @@ pub struct RunArgs {
     #[arg(long, value_name = "auto|on|off", default_value = "auto", num_args = 0..=1,
           default_missing_value = "on", value_parser = gearsweep_sweep::Lanes::parse)]
     pub lanes: gearsweep_sweep::Lanes,
+    /// A chain checkpoints its rows and hand-over state every N points (or every
+    /// --checkpoint-seconds, whichever comes first): a killed run resumes from there.
+    #[arg(long, value_name = "N", default_value_t = 100)]
+    pub checkpoint_points: usize,
+    /// A chain checkpoints at least every S seconds (checked between points).
+    #[arg(long, value_name = "S", default_value_t = 60.0)]
+    pub checkpoint_seconds: f64,
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {

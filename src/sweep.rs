@@ -23,6 +23,11 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         max_chains: None,
         max_basin_points: None,
         lanes: a.lanes,
+        checkpoint: gearsweep_sweep::CheckpointEvery::new(
+            a.checkpoint_points,
+            a.checkpoint_seconds,
+        )
+        .map_err(anyhow::Error::msg)?,
     };
     match gearsweep_sweep::run(&source, &opts) {
         Ok(summary) => {

@@ -455,3 +455,102 @@ fn basins_killed_then_resumed_writes_the_same_bytes() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// `gearsweep run` of a one-chain continuation killed with SIGKILL in the middle of its chain,
+/// then resumed: it continues from the chain's last checkpoint (not from the chain's start) and
+/// writes the same files, byte for byte, as an uninterrupted run.
+#[test]
+fn a_continuation_killed_mid_chain_resumes_from_its_checkpoint() {
+    let base = std::env::temp_dir().join(format!("gearsweep-cli-chain-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    let spec = base.join("one-chain.toml");
+    std::fs::write(
+        &spec,
+        "[[axis]]\nname = \"omega_h\"\nlinspace = [1.6, 2.0, 201]\n\
+         [run]\nmode = \"continuation\"\ndirections = \"up\"\n\
+         [analysis]\ntransient_block = 20\nmax_transient_periods = 200\nrecord_periods = 64\n\
+         p_max = 16\nlyapunov = true\n[integrator]\nrtol = 1e-8\natol = 1e-8\n",
+    )
+    .unwrap();
+    let (clean, cut) = (base.join("clean"), base.join("cut"));
+    let args = |out: &std::path::Path| -> Vec<String> {
+        [
+            "run",
+            spec.to_str().unwrap(),
+            "--threads",
+            "1",
+            "--checkpoint-points",
+            "5",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let run = |a: &[String]| {
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        gearsweep(&refs)
+    };
+    let (code, _, err) = run(&args(&clean));
+    assert_eq!(code, 0, "{err}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gearsweep"))
+        .args(args(&cut))
+        .spawn()
+        .unwrap();
+    let parts = cut.join("parts");
+    let segments = || {
+        std::fs::read_dir(&parts).map_or(0, |d| {
+            d.filter_map(Result::ok)
+                .filter(|e| {
+                    e.file_name()
+                        .to_string_lossy()
+                        .ends_with(".regimes.parquet")
+                })
+                .count()
+        })
+    };
+    let t0 = std::time::Instant::now();
+    let killed = loop {
+        if segments() >= 2 {
+            child.kill().unwrap();
+            break true;
+        }
+        if child.try_wait().unwrap().is_some() || t0.elapsed().as_secs() > 120 {
+            break false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let _ = child.wait();
+    assert!(
+        killed,
+        "the chain finished before two checkpoints could be seen"
+    );
+    assert!(!cut.join("regimes.parquet").exists());
+    // Killed in mid-chain: the checkpoints are there, and fewer than the chain's 41.
+    let kept = segments();
+    assert!((2..41).contains(&kept), "{kept} segments");
+    let mut a = args(&cut);
+    a.push("--resume".into());
+    let (code, out, err) = run(&a);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("0 resumed; ") && out.contains("points of unfinished chains resumed"),
+        "{out}"
+    );
+    for f in ["regimes.parquet", "poincare.parquet"] {
+        assert_eq!(
+            std::fs::read(clean.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let mut zero = args(&cut);
+    zero[5] = "0".into();
+    let (code, _, err) = run(&zero);
+    assert_ne!(code, 0);
+    assert!(err.contains("checkpoint points"), "{err}");
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -99,6 +99,13 @@ pub enum SweepError {
 
     #[error("{}: {message}", dir.display())]
     BadShards { dir: PathBuf, message: String },
+
+    #[error(
+        "{}: unreadable chain checkpoint (metadata key {key}); remove the file to redo the \
+         chain from its previous checkpoint",
+        path.display()
+    )]
+    BadCheckpoint { path: PathBuf, key: &'static str },
 }
 
 fn list(v: &[usize]) -> String {

@@ -2,9 +2,11 @@
 //! shards, and the final merge in plan order.
 //!
 //! Layout of a run folder `DIR`:
-//! - while running: `DIR/parts/chain-NNNNNN.{poincare,regimes}.parquet`, one pair per finished
-//!   chain, each written atomically (the regimes part last, so its presence marks the chain
-//!   done). A kill loses only the chains in flight.
+//! - while running: `DIR/parts/chain-CCCCCC-KKKKK.{poincare,regimes}.parquet`, the segments of
+//!   each chain, a pair committed atomically at every checkpoint (every
+//!   [`RunOptions::checkpoint`] points or seconds) and at the chain's end, the regimes file
+//!   last and holding where the chain goes on ([`crate::checkpoint`]). A kill loses at most one
+//!   checkpoint interval of each chain in flight.
 //! - unsharded result: `DIR/regimes.parquet` and `DIR/poincare.parquet`.
 //! - shard k of n: `DIR/regimes/part-0000k-of-0000n.parquet` and `DIR/poincare/part-…`; a
 //!   folder per dataset, so pyarrow, DuckDB or Spark read `DIR/regimes/` as one table.
@@ -13,7 +15,8 @@
 //! Determinism: a chain's computation depends only on the plan (start states, order of its
 //! points), never on which thread runs it or when; results are written in plan order. So the
 //! files are the same for any thread count, and a resumed run writes the same files as an
-//! uninterrupted one (the final files are always merged from the per-chain parts).
+//! uninterrupted one (the final files are always merged from the per-chain segments, re-cut into
+//! batches of a fixed size, so where a chain was checkpointed does not show).
 
 use std::fs;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -26,6 +29,7 @@ use gearsweep_solver::model::family::{Built, Params, BEVEL};
 use gearsweep_solver::report::{PointReport, Regime};
 use rayon::prelude::*;
 
+use crate::checkpoint::{self, ChainState, CheckpointEvery, Rebatch};
 use crate::error::SweepError;
 use crate::output::{writer_properties, AtomicParquet, Layout, OpenedFile, PointRecord, Status};
 use crate::plan::{self, Plan, SpecSource};
@@ -58,6 +62,9 @@ pub struct RunOptions {
     /// Whether the points are analysed in SIMD-lane batches ([`gearsweep_solver::batch`]): the
     /// same rows bit for bit either way, so this is only about speed.
     pub lanes: Lanes,
+    /// How often a chain checkpoints its rows and hand-over state, so that a killed run
+    /// resumes inside its chains.
+    pub checkpoint: CheckpointEvery,
 }
 
 /// When a run analyses its points in SIMD-lane batches ([`RunOptions::lanes`]).
@@ -105,11 +112,6 @@ pub fn run(spec: &SpecSource, opts: &RunOptions) -> Result<RunSummary, SweepErro
 pub fn run_plan(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, SweepError> {
     let describe = format!("{:?}", plan.analysis);
     run_with(plan, opts, &describe, true, || AnalyzerSolver::new(plan))
-}
-
-/// The part file of chain `c` for dataset `set` (`regimes` or `poincare`).
-fn part_path(parts: &Path, c: usize, set: &str) -> PathBuf {
-    parts.join(format!("chain-{c:06}.{set}.parquet"))
 }
 
 /// The shard file of shard `k` of `n` for dataset `set`.
@@ -207,7 +209,7 @@ fn result_metadata(
     m
 }
 
-fn check_fingerprint(
+pub(crate) fn check_fingerprint(
     file: &OpenedFile,
     path: &Path,
     what: &'static str,
@@ -345,43 +347,50 @@ where
     }
     fs::create_dir_all(&parts).map_err(|e| SweepError::io(&parts, e))?;
 
-    // Which chains are already done (resume), and a clean slate otherwise.
-    let mut done = vec![false; range.len()];
-    for (i, c) in range.clone().enumerate() {
-        let r = part_path(&parts, c, "regimes");
-        let p = part_path(&parts, c, "poincare");
-        if opts.resume && r.exists() && p.exists() {
-            let f = OpenedFile::open(&r)?;
-            check_fingerprint(&f, &r, "part file", &fingerprint)?;
-            done[i] = true;
+    // Where each chain stands (resume: from its checkpoints), and a clean slate otherwise.
+    let found = checkpoint::inventory(&parts)?;
+    let mut states = Vec::with_capacity(range.len());
+    for c in range.clone() {
+        let files = found.get(&c).map_or(&[][..], Vec::as_slice);
+        if opts.resume {
+            states.push(checkpoint::resume_state(files, &fingerprint)?);
         } else {
-            for path in [r, p] {
-                if path.exists() {
-                    fs::remove_file(&path).map_err(|e| SweepError::io(&path, e))?;
-                }
+            for (_, _, path) in files {
+                fs::remove_file(path).map_err(|e| SweepError::io(path, e))?;
             }
+            states.push(ChainState::default());
         }
     }
     let todo: Vec<usize> = range
         .clone()
-        .zip(&done)
-        .filter(|(_, d)| !**d)
+        .zip(&states)
+        .filter(|(_, s)| !s.done)
         .map(|(c, _)| c)
         .collect();
     let reused = range.len() - todo.len();
-    let points_of = |c: usize| plan.tasks(c).len() as u64;
-    let total_points: u64 = range.clone().map(points_of).sum();
+    let total_points: u64 = range.clone().map(|c| plan.tasks(c).len() as u64).sum();
     let reused_points: u64 = range
         .clone()
-        .zip(&done)
-        .filter(|(_, d)| **d)
-        .map(|(c, _)| points_of(c))
+        .zip(&states)
+        .map(|(c, s)| {
+            if s.done {
+                plan.tasks(c).len() as u64
+            } else {
+                s.next as u64
+            }
+        })
+        .sum();
+    let points_resumed: u64 = states
+        .iter()
+        .filter(|s| !s.done)
+        .map(|s| s.next as u64)
         .sum();
 
     let progress = Progress::new(opts.progress, total_points, reused_points);
-    if reused > 0 {
+    if reused > 0 || points_resumed > 0 {
         progress.message(&format!(
-            "resuming: {reused} of {} chains already done",
+            "resuming: {reused} of {} chains already done, {points_resumed} points of \
+             unfinished chains from their checkpoints",
             range.len()
         ));
     }
@@ -408,20 +417,19 @@ where
         // (The folder is made again in case a finishing run of another shard found it empty
         // and removed it.)
         fs::create_dir_all(&parts).map_err(|e| SweepError::io(&parts, e))?;
+        let state = &states[c - range.start];
         let sink = ChainSink {
             layout: &layout,
-            poincare: AtomicParquet::create(
-                &part_path(&parts, c, "poincare"),
-                layout.poincare_schema(),
-                part_props.clone(),
-            )?,
-            regimes: AtomicParquet::create(
-                &part_path(&parts, c, "regimes"),
-                layout.regimes_schema(),
-                part_props.clone(),
-            )?,
+            parts: &parts,
+            chain: c,
+            segment: state.segments,
+            props: part_props.clone(),
+            every: opts.checkpoint,
+            open: None,
+            since_points: 0,
+            since: Instant::now(),
         };
-        Ok(ChainRun::new(plan, c, sink))
+        Ok(ChainRun::new(plan, c, sink, state))
     };
     let batched = lanes && use_lanes(plan, opts.lanes, todo.len(), pool.current_num_threads());
     if batched {
@@ -489,26 +497,43 @@ where
     let mut wr = AtomicParquet::create(&dest_r, layout.regimes_schema(), props.clone())?;
     let mut wp = AtomicParquet::create(&dest_p, layout.poincare_schema(), props)?;
     let mut poincare_rows = 0u64;
+    let found = checkpoint::inventory(&parts)?;
     for c in range.clone() {
+        let files = found.get(&c).map_or(&[][..], Vec::as_slice);
         for (set, w) in [("regimes", &mut wr), ("poincare", &mut wp)] {
-            let path = part_path(&parts, c, set);
-            let mut f = OpenedFile::open(&path)?;
-            check_fingerprint(&f, &path, "part file", &fingerprint)?;
-            while let Some(b) = f.next_batch()? {
-                if set == "regimes" {
-                    summary.add(&b);
-                } else {
-                    poincare_rows += b.num_rows() as u64;
+            let schema = if set == "regimes" {
+                layout.regimes_schema()
+            } else {
+                layout.poincare_schema()
+            };
+            let mut cut = Rebatch::new(schema, MERGE_BATCH_ROWS);
+            let mut write =
+                |b: &crate::arrow::record_batch::RecordBatch| -> Result<(), SweepError> {
+                    if set == "regimes" {
+                        summary.add(b);
+                    } else {
+                        poincare_rows += b.num_rows() as u64;
+                    }
+                    w.write(b)
+                };
+            for (_, _, path) in files.iter().filter(|(_, s, _)| s == set) {
+                let mut f = OpenedFile::open(path)?;
+                check_fingerprint(&f, path, "part file", &fingerprint)?;
+                while let Some(b) = f.next_batch()? {
+                    for b in cut.push(b)? {
+                        write(&b)?;
+                    }
                 }
-                w.write(&b)?;
+            }
+            if let Some(b) = cut.finish()? {
+                write(&b)?;
             }
         }
     }
     let files = vec![wr.commit()?, wp.commit()?];
     for c in range.clone() {
-        for set in ["regimes", "poincare"] {
-            let path = part_path(&parts, c, set);
-            fs::remove_file(&path).map_err(|e| SweepError::io(&path, e))?;
+        for (_, _, path) in found.get(&c).map_or(&[][..], Vec::as_slice) {
+            fs::remove_file(path).map_err(|e| SweepError::io(path, e))?;
         }
     }
     // Other shards may be writing into the folder right now: only an unsharded run removes
@@ -520,6 +545,7 @@ where
 
     let mut s = summary.finish();
     s.poincare_rows = poincare_rows;
+    s.points_resumed = points_resumed;
     s.files = files;
     if opts.shard.is_none() {
         if plan.orbits.is_some() {
@@ -595,25 +621,78 @@ fn usable_final_state(r: &PointReport, dim: usize) -> Option<Vec<f64>> {
     .then(|| r.final_state.clone())
 }
 
-/// The two part files of one chain, written point by point as the chain runs (so memory does
-/// not grow with the chain's length).
+/// Rows per batch of the merged files (the batch size the part files are read with): the
+/// merge re-cuts every chain's rows into batches of this size ([`Rebatch`]).
+const MERGE_BATCH_ROWS: usize = 8192;
+
+/// The segment files of one chain, written point by point as the chain runs (so memory does
+/// not grow with the chain's length) and committed at every checkpoint.
 pub(crate) struct ChainSink<'a> {
     layout: &'a Layout,
-    regimes: AtomicParquet,
-    poincare: AtomicParquet,
+    parts: &'a Path,
+    chain: usize,
+    /// Index of the segment being written.
+    segment: usize,
+    props: parquet::file::properties::WriterProperties,
+    every: CheckpointEvery,
+    /// The open segment's regimes and Poincaré files (opened at its first row).
+    open: Option<(AtomicParquet, AtomicParquet)>,
+    /// Points written and time since the last checkpoint.
+    since_points: usize,
+    since: Instant,
 }
 
 impl ChainSink<'_> {
-    fn push(&mut self, record: &PointRecord) -> Result<(), SweepError> {
-        let (r, p) = self.layout.encode(std::slice::from_ref(record))?;
-        self.regimes.write(&r)?;
-        self.poincare.write(&p)
+    fn segment_files(&self) -> Result<(AtomicParquet, AtomicParquet), SweepError> {
+        let at = |set: &str| checkpoint::segment_path(self.parts, self.chain, self.segment, set);
+        Ok((
+            AtomicParquet::create(
+                &at("regimes"),
+                self.layout.regimes_schema(),
+                self.props.clone(),
+            )?,
+            AtomicParquet::create(
+                &at("poincare"),
+                self.layout.poincare_schema(),
+                self.props.clone(),
+            )?,
+        ))
     }
 
-    /// Poincaré part first: the presence of a regimes part marks a finished chain.
-    fn commit(self) -> Result<(), SweepError> {
-        self.poincare.commit()?;
-        self.regimes.commit()?;
+    fn push(&mut self, record: &PointRecord) -> Result<(), SweepError> {
+        if self.open.is_none() {
+            self.open = Some(self.segment_files()?);
+        }
+        let (r, p) = self.layout.encode(std::slice::from_ref(record))?;
+        let (wr, wp) = self.open.as_mut().expect("opened above");
+        wr.write(&r)?;
+        wp.write(&p)?;
+        self.since_points += 1;
+        Ok(())
+    }
+
+    fn due(&self) -> bool {
+        self.every.due(self.since_points, self.since.elapsed())
+    }
+
+    /// Close the open segment (an empty one if no row came since the last checkpoint) with the
+    /// chain's next point and hand-over state: Poincaré file first, since the regimes file
+    /// marks the segment complete.
+    fn checkpoint(
+        &mut self,
+        next: usize,
+        carry: Option<&[f64]>,
+        done: bool,
+    ) -> Result<(), SweepError> {
+        let (wr, wp) = match self.open.take() {
+            Some(files) => files,
+            None => self.segment_files()?,
+        };
+        wp.commit()?;
+        wr.commit_with(&checkpoint::checkpoint_metadata(next, carry, done))?;
+        self.segment += 1;
+        self.since_points = 0;
+        self.since = Instant::now();
         Ok(())
     }
 }
@@ -642,12 +721,13 @@ struct Pending {
 }
 
 impl<'a> ChainRun<'a> {
-    pub(crate) fn new(plan: &'a Plan, c: usize, sink: ChainSink<'a>) -> Self {
+    /// Chain `c` from where `state` says it stands (the start for a fresh chain).
+    pub(crate) fn new(plan: &'a Plan, c: usize, sink: ChainSink<'a>, state: &ChainState) -> Self {
         ChainRun {
             plan,
             tasks: plan.tasks(c),
-            pos: 0,
-            carry: None,
+            pos: state.next,
+            carry: state.carry.clone(),
             pending: None,
             sink,
         }
@@ -731,12 +811,16 @@ impl<'a> ChainRun<'a> {
         })?;
         progress.inc(1);
         self.pos += 1;
+        if self.pos < self.tasks.len() && self.sink.due() {
+            self.sink
+                .checkpoint(self.pos, self.carry.as_deref(), false)?;
+        }
         Ok(())
     }
 
-    /// All points written: make the part files visible.
-    pub(crate) fn commit(self) -> Result<(), SweepError> {
-        self.sink.commit()
+    /// All points written: the last checkpoint, which marks the chain done.
+    pub(crate) fn commit(mut self) -> Result<(), SweepError> {
+        self.sink.checkpoint(self.pos, self.carry.as_deref(), true)
     }
 }
 
@@ -1240,7 +1324,13 @@ mod tests {
         );
         assert!(!cut.join("regimes.parquet").exists());
         // Lose one finished chain as a kill in mid-write would: only its poincare part is left.
-        fs::remove_file(part_path(&cut.join("parts"), 2, "regimes")).unwrap();
+        fs::remove_file(checkpoint::segment_path(
+            &cut.join("parts"),
+            2,
+            0,
+            "regimes",
+        ))
+        .unwrap();
         let s = go(
             &p,
             &cut,
@@ -1280,6 +1370,152 @@ mod tests {
             );
         }
         let _ = (fs::remove_dir_all(&clean), fs::remove_dir_all(&cut));
+    }
+
+    /// [`Fake`], setting `cancel` as it starts its `limit`-th point: a kill in mid-chain.
+    struct CancelAfter {
+        calls: Arc<AtomicUsize>,
+        limit: usize,
+        cancel: Arc<AtomicBool>,
+    }
+
+    impl PointSolver for CancelAfter {
+        fn analyze(&mut self, p: &dyn Params, y0: &[f64]) -> Result<PointReport, String> {
+            if self.calls.fetch_add(1, Ordering::SeqCst) + 1 == self.limit {
+                self.cancel.store(true, Ordering::SeqCst);
+            }
+            Fake.analyze(p, y0)
+        }
+        fn reset(&mut self) {}
+    }
+
+    /// Run `p` into `out`, cancelled as the `limit`-th point starts.
+    fn cut_at(p: &Plan, out: &Path, limit: usize, every: CheckpointEvery) -> SweepError {
+        let cancel = Arc::new(AtomicBool::new(false));
+        let calls = Arc::new(AtomicUsize::new(0));
+        let opts = RunOptions {
+            out: Some(out.to_path_buf()),
+            threads: Some(1),
+            cancel: Some(cancel.clone()),
+            checkpoint: every,
+            ..Default::default()
+        };
+        run_with(p, &opts, "fake", false, || CancelAfter {
+            calls: calls.clone(),
+            limit,
+            cancel: cancel.clone(),
+        })
+        .expect_err("cancelled")
+    }
+
+    fn segments(parts: &Path, c: usize) -> Vec<(usize, String)> {
+        checkpoint::inventory(parts)
+            .unwrap()
+            .get(&c)
+            .map(|v| v.iter().map(|(k, s, _)| (*k, s.clone())).collect())
+            .unwrap_or_default()
+    }
+
+    /// A chain cancelled part-way keeps the segments of its checkpoints (by point count or by
+    /// the clock); the resumed run continues from the last one, with the exact hand-over state
+    /// (including "no usable state" after a panic), and writes the clean run's bytes. A
+    /// segment left half-committed (Poincaré file without regimes file) is dropped.
+    #[test]
+    fn a_chain_resumes_from_its_last_checkpoint() {
+        // One chain of 9 points; ω = 2.0 (the 5th) panics, so the 6th restarts with a note.
+        let p = plan(
+            "[[axis]]\nname = \"omega_h\"\nlinspace = [1.5, 2.5, 9]\n\
+             [run]\nmode = \"continuation\"\ndirections = \"up\"\n",
+        );
+        let clean = tmp("ck-clean");
+        go(&p, &clean, RunOptions::default()).expect("clean");
+        for (name, every, limit, kept_segments, kept_points) in [
+            // Every 3 points: cancelled while the 5th point runs, so points 1-3 are kept.
+            ("ck-points", CheckpointEvery::new(3, 1e9).unwrap(), 5, 1, 3),
+            // Every point (by the clock): the 5th point (the panic) is recorded and kept too.
+            (
+                "ck-clock",
+                CheckpointEvery::new(1000, 1e-9).unwrap(),
+                5,
+                5,
+                5,
+            ),
+        ] {
+            let cut = tmp(name);
+            let e = cut_at(&p, &cut, limit, every);
+            assert!(matches!(e, SweepError::Interrupted { done: 0, .. }), "{e}");
+            let parts = cut.join("parts");
+            let segs = segments(&parts, 0);
+            assert_eq!(segs.len(), 2 * kept_segments, "{name}: {segs:?}");
+            // A kill between the two commits of the next segment.
+            fs::copy(
+                checkpoint::segment_path(&parts, 0, 0, "poincare"),
+                checkpoint::segment_path(&parts, 0, kept_segments, "poincare"),
+            )
+            .unwrap();
+            let s = go(
+                &p,
+                &cut,
+                RunOptions {
+                    resume: true,
+                    checkpoint: every,
+                    ..Default::default()
+                },
+            )
+            .expect("resume");
+            assert_eq!(s.points_resumed, kept_points, "{name}");
+            assert_eq!((s.chains_reused, s.chains_computed), (0, 1), "{name}");
+            for f in ["regimes.parquet", "poincare.parquet"] {
+                assert_eq!(
+                    fs::read(clean.join(f)).unwrap(),
+                    fs::read(cut.join(f)).unwrap(),
+                    "{name}: {f}"
+                );
+            }
+            assert!(!parts.exists(), "{name}: segments removed after the merge");
+            let _ = fs::remove_dir_all(&cut);
+        }
+        // A run without --resume starts afresh over old segments.
+        let cut = tmp("ck-fresh");
+        cut_at(&p, &cut, 5, CheckpointEvery::new(2, 1e9).unwrap());
+        let s = go(&p, &cut, RunOptions::default()).expect("fresh");
+        assert_eq!(s.points_resumed, 0);
+        assert_eq!(
+            fs::read(clean.join("regimes.parquet")).unwrap(),
+            fs::read(cut.join("regimes.parquet")).unwrap()
+        );
+        // A checkpoint whose state does not parse is an error naming the file and the key.
+        let bad = tmp("ck-bad");
+        cut_at(&p, &bad, 5, CheckpointEvery::new(2, 1e9).unwrap());
+        let seg = checkpoint::segment_path(&bad.join("parts"), 0, 1, "regimes");
+        let batch = read_all(&seg);
+        let mut meta = crate::output::read_metadata(&seg).unwrap();
+        for (k, v) in meta.iter_mut() {
+            if k == "gearsweep.checkpoint.state" {
+                *v = "not hex".into();
+            }
+        }
+        crate::output::write_file(&seg, &batch, writer_properties(&meta, 1024)).unwrap();
+        let e = go(
+            &p,
+            &bad,
+            RunOptions {
+                resume: true,
+                ..Default::default()
+            },
+        )
+        .expect_err("bad checkpoint");
+        let text = e.to_string();
+        assert!(
+            text.contains("chain-000000-00001.regimes.parquet")
+                && text.contains("gearsweep.checkpoint.state"),
+            "{text}"
+        );
+        let _ = (
+            fs::remove_dir_all(&clean),
+            fs::remove_dir_all(&cut),
+            fs::remove_dir_all(&bad),
+        );
     }
 
     #[test]

@@ -77,6 +77,7 @@
 //! ```
 pub mod attractors;
 pub mod basins;
+pub mod checkpoint;
 pub mod error;
 pub mod execute;
 pub mod families;
@@ -90,6 +91,7 @@ mod solver;
 pub mod spec;
 pub mod summary;
 
+pub use checkpoint::CheckpointEvery;
 pub use error::{SpecError, SweepError};
 pub use execute::{interrupt_flag, merge, run, run_plan, Lanes, RunOptions};
 pub use plan::{validate, Plan, SpecSource, DEFAULT_SPEC};

@@ -568,8 +568,17 @@ impl AtomicParquet {
     }
 
     /// Finish the file, sync it to disk, and rename it into place.
-    pub fn commit(mut self) -> Result<PathBuf, SweepError> {
-        let writer = self.writer.take().expect("commit is called once");
+    pub fn commit(self) -> Result<PathBuf, SweepError> {
+        self.commit_with(&[])
+    }
+
+    /// [`AtomicParquet::commit`], adding key-value metadata known only at the end (a chain's
+    /// checkpoint: where it goes on).
+    pub fn commit_with(mut self, extra: &[(String, String)]) -> Result<PathBuf, SweepError> {
+        let mut writer = self.writer.take().expect("commit is called once");
+        for (k, v) in extra {
+            writer.append_key_value_metadata(KeyValue::new(k.clone(), v.clone()));
+        }
         let file = writer
             .into_inner()
             .map_err(|e| SweepError::parquet(&self.tmp, e))?;

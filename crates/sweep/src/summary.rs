@@ -43,6 +43,8 @@ pub struct RunSummary {
     pub chains: usize,
     pub chains_computed: usize,
     pub chains_reused: usize,
+    /// Points of unfinished chains taken from their checkpoints instead of being computed.
+    pub points_resumed: u64,
     /// `Some((k, n))` for shard k of n.
     pub shard: Option<(usize, usize)>,
     /// Chains of the whole plan (all shards).
@@ -181,10 +183,18 @@ impl fmt::Display for RunSummary {
         )?;
         writeln!(
             f,
-            "chains: {} ({} computed, {} resumed), {}{}",
+            "chains: {} ({} computed, {} resumed{}), {}{}",
             self.chains,
             self.chains_computed,
             self.chains_reused,
+            if self.points_resumed > 0 {
+                format!(
+                    "; {} points of unfinished chains resumed from checkpoints",
+                    self.points_resumed
+                )
+            } else {
+                String::new()
+            },
             format_duration(self.elapsed),
             if self.batched {
                 ", in SIMD-lane batches"
