@@ -1,19 +1,19 @@
 #!/usr/bin/env bash
 # How much work a killed continuation loses: a one-chain continuation (SPEC with
-# `directions = "up"`) is run clean, then killed with SIGKILL after each of KILL seconds and
-# resumed with --resume, for two checkpoint intervals. Lost work is the killed run's time plus
+# `directions = "up"`) is run clean, then killed with SIGKILL at each of the fractions KILL of
+# the clean run's time and resumed with --resume, for two checkpoint intervals. Lost work is the killed run's time plus
 # the resumed run's time minus the clean run's time (so it includes the restart's own cost:
 # process start, reading the checkpoints, the merge and the pictures); the same in points is that
 # time at the clean run's rate. The resumed files are compared with the clean run's (cmp).
 #
 # Usage: scripts/bench-resume.sh [SPEC] [THREADS] [KILL...]
-#   SPEC defaults to sweeps/backlash.toml, THREADS to 1, KILL to "5 12".
+#   SPEC defaults to sweeps/backlash.toml, THREADS to 1, KILL to "0.3 0.7".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 spec=${1:-sweeps/backlash.toml}
 threads=${2:-1}
 shift $(( $# > 2 ? 2 : $# )) || true
-kills=${*:-5 12}
+kills=${*:-0.3 0.7}
 cargo build --release -q
 bin=$PWD/target/release/gearsweep
 tmp=$(mktemp -d)
@@ -35,7 +35,7 @@ for every in 100 10; do
     t0=$(now)
     "$bin" run "$one" --out "$tmp/cut" --threads "$threads" --quiet --checkpoint-points "$every" > /dev/null &
     pid=$!
-    sleep "$k"
+    sleep "$(echo "$k * $t_clean" | bc -l)"
     kill -9 "$pid" 2> /dev/null || true
     wait "$pid" 2> /dev/null || true
     t_kill=$(echo "$(now) - $t0" | bc -l)

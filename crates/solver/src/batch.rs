@@ -723,6 +723,13 @@ impl LaneAnalyzer {
                 if let Err(f) = outcome {
                     return self.fail(s, l, f);
                 }
+                // As `Analyzer::analyze_with`: the record's end is handed over unless the
+                // transient may still be retried.
+                let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
+                let slot = &mut self.slots[s];
+                if !evidence.may_retry(&slot.report, slot.used, slot.periodic_only) {
+                    slot.report.handover = slot.report.usable_final_state();
+                }
                 if self.settings.lyapunov {
                     self.leave_plain(s, l);
                 } else {
@@ -983,16 +990,13 @@ impl LaneAnalyzer {
     /// After the evidence is in: retry a contracting but not repeating transient, or label.
     fn decide(&mut self, s: usize, lyapunov_note: Option<String>) {
         let st = self.settings;
-        let band = self.evidence().band(&self.slots[s].report);
+        let retries = {
+            let slot = &self.slots[s];
+            self.evidence()
+                .retries(&slot.report, slot.used, slot.periodic_only)
+        };
         let slot = &mut self.slots[s];
-        let room =
-            slot.used + st.record_periods + 2 * st.transient_block <= st.max_transient_periods;
-        if !slot.periodic_only
-            && slot.report.settled
-            && slot.report.period.is_none()
-            && slot.report.lyapunov_max < -band
-            && room
-        {
+        if retries {
             slot.used += st.record_periods;
             slot.periodic_only = true;
             slot.report.lyapunov_max = f64::NAN;
@@ -1016,7 +1020,10 @@ impl LaneAnalyzer {
     }
 
     /// Slot `s` is done: its lane freed, its report handed out after the batch call.
-    fn finish(&mut self, s: usize, report: PointReport) {
+    fn finish(&mut self, s: usize, mut report: PointReport) {
+        if report.handover.is_none() {
+            report.handover = report.usable_final_state();
+        }
         self.release_lane(s);
         let slot = &mut self.slots[s];
         slot.phase = Phase::Idle;

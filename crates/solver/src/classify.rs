@@ -63,6 +63,17 @@ use crate::report::{PointReport, Regime, SpectralPeak};
 use crate::section::{Strobe, TimeSeries};
 use crate::spectrum::{Spectrum, SpectrumError};
 
+/// A state handed to the next point of a continuation by [`Analyzer::analyze_with`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Handover<'a> {
+    /// The end of the first record of a point whose transient may still be retried: the next
+    /// point may start from it, to be redone if the [`Handover::Final`] that follows differs.
+    Provisional(&'a [f64]),
+    /// The state the next point starts from ([`PointReport::handover`]; `None`: no usable
+    /// state). Exactly once per analysis, and last.
+    Final(Option<&'a [f64]>),
+}
+
 /// Settings of the regime analysis. All counts are in section periods.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalysisSettings {
@@ -346,25 +357,83 @@ impl Analyzer {
     /// [`Analyzer::analyze`] for the bevel gear pair, compiled once in this crate: callers in
     /// other crates call it instead of instantiating the generic pipeline (and its step loops)
     /// again in their own code, which would cost their build that compile time again.
-    #[inline(never)]
     pub fn analyze_bevel(&mut self, model: &BevelGear, y0: &[f64]) -> PointReport {
-        self.analyze(model, y0)
+        self.analyze_bevel_with(model, y0, &mut |_| {})
+    }
+
+    /// [`Analyzer::analyze_with`] for the bevel gear pair, compiled once in this crate.
+    #[inline(never)]
+    pub fn analyze_bevel_with(
+        &mut self,
+        model: &BevelGear,
+        y0: &[f64],
+        handover: &mut dyn FnMut(Handover<'_>),
+    ) -> PointReport {
+        self.analyze_with(model, y0, handover)
     }
 
     /// [`Analyzer::analyze`] for any built family model: the bevel pair through
     /// [`Analyzer::analyze_bevel`], every other model through the pipeline compiled once for
     /// `dyn Model`.
-    #[inline(never)]
     pub fn analyze_built(&mut self, model: &Built, y0: &[f64]) -> PointReport {
+        self.analyze_built_with(model, y0, &mut |_| {})
+    }
+
+    /// [`Analyzer::analyze_with`] for any built family model (see [`Analyzer::analyze_built`]).
+    #[inline(never)]
+    pub fn analyze_built_with(
+        &mut self,
+        model: &Built,
+        y0: &[f64],
+        handover: &mut dyn FnMut(Handover<'_>),
+    ) -> PointReport {
         match model {
-            Built::Bevel(g) => self.analyze_bevel(g, y0),
-            Built::Dyn(m) => self.analyze(m.as_ref(), y0),
+            Built::Bevel(g) => self.analyze_bevel_with(g, y0, handover),
+            Built::Dyn(m) => self.analyze_with(m.as_ref(), y0, handover),
         }
     }
 
     /// Analyse the response of `model` from `y0` at τ = 0. Never panics on a bad model or
     /// state: mismatches and failures come back as `unconverged`/`unbounded` with a note.
     pub fn analyze<M: Model + ?Sized>(&mut self, model: &M, y0: &[f64]) -> PointReport {
+        self.analyze_with(model, y0, &mut |_| {})
+    }
+
+    /// [`Analyzer::analyze`], handing `handover` the state the next point of a continuation
+    /// starts from ([`PointReport::handover`], the final state) as soon as it is known, as
+    /// [`Handover::Final`], exactly once, from this thread, before this returns. Where the
+    /// transient cannot be retried that is once the first record is judged, before the
+    /// Lyapunov run; where it may be (no period after an aperiodic settling), the end of the
+    /// first record comes first as [`Handover::Provisional`] and the final state once λ has
+    /// decided. So a chain can start its next point while this one finishes.
+    pub fn analyze_with<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        y0: &[f64],
+        handover: &mut dyn FnMut(Handover<'_>),
+    ) -> PointReport {
+        let mut given = false;
+        let mut report = self.analysis(model, y0, &mut |h: Handover<'_>| {
+            given |= matches!(h, Handover::Final(_));
+            handover(h)
+        });
+        if report.handover.is_none() {
+            report.handover = report.usable_final_state();
+        }
+        if !given {
+            handover(Handover::Final(report.handover.as_deref()));
+        }
+        report
+    }
+
+    /// The pipeline of [`Analyzer::analyze_with`]; `handover` gets at most one final state, and
+    /// the caller hands over the final state if it did not.
+    fn analysis<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        y0: &[f64],
+        handover: &mut dyn FnMut(Handover<'_>),
+    ) -> PointReport {
         let mut report = PointReport::starting(self.dim, y0);
         if model.dim() != self.dim || model.n_events() != self.n_events || y0.len() != self.dim {
             report.note = Some(format!(
@@ -412,6 +481,18 @@ impl Analyzer {
                 report.note = Some(note);
                 report.final_state = self.stepper.y().to_vec();
                 return report;
+            }
+            // The record is judged. Unless the transient may still be retried (which only
+            // the Lyapunov run decides), its end is where the next point starts: hand it over,
+            // so the next point can start while this one measures λ.
+            let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
+            if !post.may_retry(&report, used, periodic_only) {
+                report.handover = report.usable_final_state();
+                handover(Handover::Final(report.handover.as_deref()));
+            } else if !periodic_only {
+                // Most such points are not retried (chaos, tori): the next point may start
+                // from here already, at the risk of being redone.
+                handover(Handover::Provisional(&report.final_state));
             }
 
             // (d) Largest exponent(s), from the end of the record.
@@ -468,23 +549,19 @@ impl Analyzer {
 
             // A contracting response that does not repeat yet was cut off by the aperiodic
             // agreement test: go on with the transient, now waiting for a repeating sequence.
-            let band = self
-                .settings
-                .zero_band(report.lyapunov_error, report.section_period);
-            let room = used + self.settings.record_periods + 2 * self.settings.transient_block
-                <= self.settings.max_transient_periods;
-            if !periodic_only
-                && report.settled
-                && report.period.is_none()
-                && report.lyapunov_max < -band
-                && room
-            {
+            let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
+            if post.retries(&report, used, periodic_only) {
                 used += self.settings.record_periods;
                 periodic_only = true;
                 report.lyapunov_max = f64::NAN;
                 report.lyapunov_error = f64::NAN;
                 report.lyapunov_spectrum = None;
                 continue;
+            }
+            if report.handover.is_none() {
+                // Not retried: the state is final now.
+                report.handover = report.usable_final_state();
+                handover(Handover::Final(report.handover.as_deref()));
             }
             report.stats = self.stepper.stats();
             report.stats += lyapunov_stats;
@@ -646,6 +723,25 @@ impl<'a> Evidence<'a> {
             rel,
             abs,
         }
+    }
+
+    /// Whether the transient of a point whose record `report` has just been judged may still be
+    /// retried ([`Evidence::retries`], once λ is known): it settled by the aperiodic test, shows
+    /// no period, and the budget has room for another record. `used`: transient periods so
+    /// far; `periodic_only`: whether this is the retry already.
+    pub(crate) fn may_retry(&self, report: &PointReport, used: u32, periodic_only: bool) -> bool {
+        let s = self.settings;
+        !periodic_only
+            && report.settled
+            && report.period.is_none()
+            && used + s.record_periods + 2 * s.transient_block <= s.max_transient_periods
+    }
+
+    /// Whether the transient is retried, now that λ is known: it may be
+    /// ([`Evidence::may_retry`]) and λ < −band (contracting, yet not repeating: the aperiodic
+    /// agreement test stopped a slow transient too early).
+    pub(crate) fn retries(&self, report: &PointReport, used: u32, periodic_only: bool) -> bool {
+        self.may_retry(report, used, periodic_only) && report.lyapunov_max < -self.band(report)
     }
 
     /// Half-width of the zero band of λ of `report` ([`AnalysisSettings::zero_band`]).

@@ -120,8 +120,13 @@ pub struct PointReport {
     pub poincare: Vec<f64>,
     /// State dimension (row length of `poincare`).
     pub dim: usize,
-    /// State at the end of the recording (continuation starts the next point here).
+    /// State at the end of the recording (of the last one, when the transient was retried).
     pub final_state: Vec<f64>,
+    /// The state the next point of a continuation starts from: the state at the end of the
+    /// first record, known as soon as that record is judged (so the next point can start while
+    /// this one's Lyapunov run, label and orbit check go on); after a failure in the transient
+    /// or the record, the state there unless the response blew up. `None`: no usable state.
+    pub handover: Option<Vec<f64>>,
     /// Integrator counters over the whole point.
     pub stats: Stats,
     /// A human-readable reason when the regime is `unbounded` or `unconverged`.
@@ -134,6 +139,15 @@ pub struct PointReport {
 }
 
 impl PointReport {
+    /// [`PointReport::final_state`] when a continuation can start from it: finite, of the
+    /// report's dimension, and not from a response that blew up.
+    pub fn usable_final_state(&self) -> Option<Vec<f64>> {
+        (self.regime != Regime::Unbounded
+            && self.final_state.len() == self.dim
+            && self.final_state.iter().all(|x| x.is_finite()))
+        .then(|| self.final_state.clone())
+    }
+
     /// The report an analysis starts from: nothing known yet (`unconverged`, no period, NaN
     /// measures), the final state the initial one.
     pub fn starting(dim: usize, y0: &[f64]) -> Self {
@@ -155,6 +169,7 @@ impl PointReport {
             poincare: Vec::new(),
             dim,
             final_state: y0.to_vec(),
+            handover: None,
             stats: Stats::default(),
             note: None,
             floquet_max: None,

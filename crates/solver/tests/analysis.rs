@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::lyapunov::{lyapunov_spectrum, LyapunovSettings};
 use gearsweep_solver::model::bevel::BevelGear;
@@ -798,4 +798,110 @@ fn default_settings_label_the_papers_five_points() {
                 .any(|pk| (pk.frequency * 8.0).round() as i64 % 2 == 1));
         }
     }
+}
+
+/// What [`analyse_handing_over`] saw: the report, the final states handed over, the
+/// provisional ones, and the vector-field evaluations before the first final hand-over and in
+/// all.
+type Handed = (PointReport, Vec<Option<Vec<f64>>>, Vec<Vec<f64>>, u64, u64);
+
+/// Analyse `m` from `y0` through `Analyzer::analyze_with`, recording its hand-overs.
+fn analyse_handing_over<M: Model>(
+    m: &Counting<M>,
+    settings: &AnalysisSettings,
+    y0: &[f64],
+) -> Handed {
+    let mut handed = Vec::new();
+    let mut provisional = Vec::new();
+    let mut calls_at = None;
+    m.take();
+    let r = analyzer_for(m, settings).analyze_with(m, y0, &mut |h| match h {
+        Handover::Final(y) => {
+            calls_at.get_or_insert(m.calls.load(std::sync::atomic::Ordering::Relaxed));
+            handed.push(y.map(<[f64]>::to_vec));
+        }
+        Handover::Provisional(y) => provisional.push(y.to_vec()),
+    });
+    let total = m.take();
+    assert!(
+        provisional.len() <= 1,
+        "{} provisional hand-overs",
+        provisional.len()
+    );
+    (r, handed, provisional, calls_at.unwrap_or(u64::MAX), total)
+}
+
+/// What a continuation's next point starts from (`Analyzer::analyze_with`'s hand-over): one
+/// final hand-over, the state at the end of the point's last record (the final state), or
+/// nothing for a response that blew up, bit for bit. Where the transient cannot be retried it
+/// comes before the Lyapunov run (what lets a chain start its next point while this one
+/// measures λ). Where it may be (no period after an aperiodic settling), the first record's end
+/// comes first as a provisional hand-over and λ decides: chaos confirms it, a retried point
+/// hands over its second record's end instead.
+#[test]
+fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
+    let settings = AnalysisSettings::default();
+    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let same = |r: &PointReport, handed: &[Option<Vec<f64>>], name: &str| {
+        assert_eq!(
+            handed.len(),
+            1,
+            "{name}: handed over {} times",
+            handed.len()
+        );
+        let b = |y: &Option<Vec<f64>>| y.as_deref().map(bits);
+        assert_eq!(b(&handed[0]), b(&r.usable_final_state()), "{name}");
+        assert_eq!(b(&handed[0]), b(&r.handover), "{name}");
+    };
+
+    // Period 1: handed over after transient and record, before the Lyapunov run.
+    let mut params = BevelParams::paper();
+    params.omega_h = 1.5;
+    let m = Counting::new(BevelGear::new(&params).unwrap());
+    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &settings, &[0.0; 14]);
+    assert_eq!((r.regime, r.period), (Regime::Periodic, Some(1)));
+    same(&r, &handed, "period 1");
+    assert!(provisional.is_empty());
+    eprintln!("period 1: handed over after {at} of {total} evaluations");
+    // The Lyapunov run (336 periods of the fused tangent system) comes after: over a third of
+    // the point's evaluations from this long transient (41 % measured).
+    assert!(
+        total - at > total / 3,
+        "handed over after {at} of {total} evaluations"
+    );
+
+    // Chaos (Duffing γ = 0.5): provisional at the first record's end, confirmed once λ > 0.
+    let m = Counting::new(Duffing::jordan_smith(0.5));
+    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
+    assert_eq!(r.regime, Regime::Chaotic);
+    same(&r, &handed, "chaos");
+    assert_eq!(at, total, "the final hand-over waits for λ");
+    assert_eq!(provisional.len(), 1);
+    assert_eq!(bits(&provisional[0]), bits(&r.final_state), "confirmed");
+
+    // The retry (ζ = 0.002 contracts without repeating): the second record's end, not the
+    // provisional first one.
+    let m = Counting::new(LinearOscillator {
+        zeta: 0.002,
+        omega0: 1.0,
+        force: 0.5,
+        omega: 1.3,
+    });
+    let budget = AnalysisSettings {
+        max_transient_periods: 256,
+        ..Default::default()
+    };
+    let (r, handed, provisional, _, _) = analyse_handing_over(&m, &budget, &[1.0, 0.0]);
+    assert!(r.transient_periods > budget.transient_block * 2 + budget.record_periods);
+    same(&r, &handed, "retry");
+    assert_eq!(provisional.len(), 1);
+    assert_ne!(bits(&provisional[0]), bits(&r.final_state), "revoked");
+
+    // Unbounded: nothing to hand over.
+    let m = Counting::new(LinearOscillator::free(-0.05, 1.0));
+    let (r, handed, provisional, _, _) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
+    assert_eq!(r.regime, Regime::Unbounded);
+    same(&r, &handed, "unbounded");
+    assert_eq!(handed[0], None);
+    assert!(provisional.is_empty());
 }

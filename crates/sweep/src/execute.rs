@@ -19,19 +19,17 @@
 //! batches of a fixed size, so where a chain was checkpointed does not show).
 
 use std::fs;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use gearsweep_solver::model::family::{Built, Params, BEVEL};
-use gearsweep_solver::report::{PointReport, Regime};
-use rayon::prelude::*;
+use gearsweep_solver::model::family::{Built, BEVEL};
 
+use crate::chain::{ChainRun, ChainSink};
 use crate::checkpoint::{self, ChainState, CheckpointEvery, Rebatch};
 use crate::error::SweepError;
-use crate::output::{writer_properties, AtomicParquet, Layout, OpenedFile, PointRecord, Status};
+use crate::output::{writer_properties, AtomicParquet, Layout, OpenedFile};
 use crate::plan::{self, Plan, SpecSource};
 use crate::progress::Progress;
 use crate::solver::{AnalyzerSolver, PointSolver};
@@ -418,19 +416,17 @@ where
         // and removed it.)
         fs::create_dir_all(&parts).map_err(|e| SweepError::io(&parts, e))?;
         let state = &states[c - range.start];
-        let sink = ChainSink {
-            layout: &layout,
-            parts: &parts,
-            chain: c,
-            segment: state.segments,
-            props: part_props.clone(),
-            every: opts.checkpoint,
-            open: None,
-            since_points: 0,
-            since: Instant::now(),
-        };
+        let sink = ChainSink::new(
+            &layout,
+            &parts,
+            c,
+            state,
+            part_props.clone(),
+            opts.checkpoint,
+        );
         Ok(ChainRun::new(plan, c, sink, state))
     };
+    let mut times = crate::chain::RunTimes::default();
     let batched = lanes && use_lanes(plan, opts.lanes, todo.len(), pool.current_num_threads());
     if batched {
         let queue = crate::lanes::Queue {
@@ -448,20 +444,19 @@ where
             outcome?;
         }
     } else {
-        pool.install(|| {
-            todo.par_iter()
-                .try_for_each_init(&make_solver, |solver, &c| {
-                    if cancel.load(Ordering::Relaxed)
-                        || begun.fetch_add(1, Ordering::Relaxed) >= budget
-                    {
-                        return Ok(());
-                    }
-                    if !run_chain(open(c)?, solver, cancel, &progress)? {
-                        return Ok(());
-                    }
-                    computed.fetch_add(1, Ordering::Relaxed);
-                    Ok::<(), SweepError>(())
-                })
+        let threads = pool.current_num_threads();
+        times = pool.install(|| {
+            crate::chain::run_chains(
+                threads,
+                &todo,
+                &open,
+                &make_solver,
+                cancel,
+                &begun,
+                budget,
+                &computed,
+                &progress,
+            )
         })?;
     }
     progress.finish();
@@ -491,6 +486,9 @@ where
             shard: opts.shard,
             plan_chains: total,
             batched,
+            work: times.work,
+            critical_path: times.critical_path,
+            redone: times.wasted,
             ..RunSummary::default()
         },
     );
@@ -612,269 +610,9 @@ fn progress_note(opts: &RunOptions, text: &str) {
     }
 }
 
-/// A usable start for the next point of a continuation: finite, of the right size, and not
-/// from a response that blew up.
-fn usable_final_state(r: &PointReport, dim: usize) -> Option<Vec<f64>> {
-    (r.regime != Regime::Unbounded
-        && r.final_state.len() == dim
-        && r.final_state.iter().all(|x| x.is_finite()))
-    .then(|| r.final_state.clone())
-}
-
 /// Rows per batch of the merged files (the batch size the part files are read with): the
 /// merge re-cuts every chain's rows into batches of this size ([`Rebatch`]).
 const MERGE_BATCH_ROWS: usize = 8192;
-
-/// The segment files of one chain, written point by point as the chain runs (so memory does
-/// not grow with the chain's length) and committed at every checkpoint.
-pub(crate) struct ChainSink<'a> {
-    layout: &'a Layout,
-    parts: &'a Path,
-    chain: usize,
-    /// Index of the segment being written.
-    segment: usize,
-    props: parquet::file::properties::WriterProperties,
-    every: CheckpointEvery,
-    /// The open segment's regimes and Poincaré files (opened at its first row).
-    open: Option<(AtomicParquet, AtomicParquet)>,
-    /// Points written and time since the last checkpoint.
-    since_points: usize,
-    since: Instant,
-}
-
-impl ChainSink<'_> {
-    fn segment_files(&self) -> Result<(AtomicParquet, AtomicParquet), SweepError> {
-        let at = |set: &str| checkpoint::segment_path(self.parts, self.chain, self.segment, set);
-        Ok((
-            AtomicParquet::create(
-                &at("regimes"),
-                self.layout.regimes_schema(),
-                self.props.clone(),
-            )?,
-            AtomicParquet::create(
-                &at("poincare"),
-                self.layout.poincare_schema(),
-                self.props.clone(),
-            )?,
-        ))
-    }
-
-    fn push(&mut self, record: &PointRecord) -> Result<(), SweepError> {
-        if self.open.is_none() {
-            self.open = Some(self.segment_files()?);
-        }
-        let (r, p) = self.layout.encode(std::slice::from_ref(record))?;
-        let (wr, wp) = self.open.as_mut().expect("opened above");
-        wr.write(&r)?;
-        wp.write(&p)?;
-        self.since_points += 1;
-        Ok(())
-    }
-
-    fn due(&self) -> bool {
-        self.every.due(self.since_points, self.since.elapsed())
-    }
-
-    /// Close the open segment (an empty one if no row came since the last checkpoint) with the
-    /// chain's next point and hand-over state: Poincaré file first, since the regimes file
-    /// marks the segment complete.
-    fn checkpoint(
-        &mut self,
-        next: usize,
-        carry: Option<&[f64]>,
-        done: bool,
-    ) -> Result<(), SweepError> {
-        let (wr, wp) = match self.open.take() {
-            Some(files) => files,
-            None => self.segment_files()?,
-        };
-        wp.commit()?;
-        wr.commit_with(&checkpoint::checkpoint_metadata(next, carry, done))?;
-        self.segment += 1;
-        self.since_points = 0;
-        self.since = Instant::now();
-        Ok(())
-    }
-}
-
-/// One chain in progress: its points in order, the state handed from point to point, and its
-/// part files. The scalar path ([`run_chain`]) and the batched one ([`crate::lanes`]) both
-/// walk a chain with it, so they write the same rows.
-pub(crate) struct ChainRun<'a> {
-    plan: &'a Plan,
-    tasks: Vec<plan::Task>,
-    pos: usize,
-    carry: Option<Vec<f64>>,
-    /// The point handed out and not yet recorded, with its note.
-    pending: Option<Pending>,
-    sink: ChainSink<'a>,
-}
-
-/// What a point is solved from: its parameters and its start state.
-pub(crate) type PointInput = (Box<dyn Params>, Vec<f64>);
-
-/// A point handed out by [`ChainRun::next_point`].
-struct Pending {
-    note: Option<String>,
-    params: Option<Box<dyn Params>>,
-    y0: Vec<f64>,
-}
-
-impl<'a> ChainRun<'a> {
-    /// Chain `c` from where `state` says it stands (the start for a fresh chain).
-    pub(crate) fn new(plan: &'a Plan, c: usize, sink: ChainSink<'a>, state: &ChainState) -> Self {
-        ChainRun {
-            plan,
-            tasks: plan.tasks(c),
-            pos: state.next,
-            carry: state.carry.clone(),
-            pending: None,
-            sink,
-        }
-    }
-
-    /// The next point to solve (its parameters and start state), writing the rows of points
-    /// whose parameters are invalid on the way; `None` when the chain is done. A point handed
-    /// out and not yet recorded is handed out again, with the same start state (so a chain whose
-    /// solver was lost, e.g. to a panic in a batch, goes on where it was).
-    pub(crate) fn next_point(
-        &mut self,
-        progress: &Progress,
-    ) -> Result<Option<PointInput>, SweepError> {
-        if let Some(p) = &self.pending {
-            if let Some(params) = &p.params {
-                return Ok(Some((params.clone(), p.y0.clone())));
-            }
-        }
-        while let Some(&task) = self.tasks.get(self.pos) {
-            let mut note = None;
-            let y0 = match (task.continued, self.carry.take()) {
-                (true, Some(y)) => y,
-                (true, None) => {
-                    note = Some(
-                        "restarted from the initial state: the previous point left no usable state"
-                            .to_string(),
-                    );
-                    self.plan.start_state(task.point, task.branch)
-                }
-                (false, _) => self.plan.start_state(task.point, task.branch),
-            };
-            match self.plan.params_at(task.point) {
-                Err(e) => {
-                    self.pending = Some(Pending {
-                        note,
-                        params: None,
-                        y0,
-                    });
-                    self.record(Status::InvalidParams, None, Some(e.to_string()), progress)?;
-                }
-                Ok(params) => {
-                    self.pending = Some(Pending {
-                        note,
-                        params: Some(params.clone()),
-                        y0: y0.clone(),
-                    });
-                    return Ok(Some((params, y0)));
-                }
-            }
-        }
-        Ok(None)
-    }
-
-    /// The outcome of the point last handed out by [`ChainRun::next_point`].
-    pub(crate) fn record(
-        &mut self,
-        status: Status,
-        report: Option<PointReport>,
-        why: Option<String>,
-        progress: &Progress,
-    ) -> Result<(), SweepError> {
-        let task = self.tasks[self.pos];
-        let (note, dim) = self
-            .pending
-            .take()
-            .map_or((None, 0), |p| (p.note, p.y0.len()));
-        if let Some(r) = &report {
-            self.carry = usable_final_state(r, dim);
-        }
-        let note = match (why, note) {
-            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
-            (a, b) => a.or(b),
-        };
-        self.sink.push(&PointRecord {
-            point: task.point as u32,
-            axis_values: self.plan.axis_values(task.point),
-            branch: task.branch.label(),
-            status,
-            note,
-            report,
-        })?;
-        progress.inc(1);
-        self.pos += 1;
-        if self.pos < self.tasks.len() && self.sink.due() {
-            self.sink
-                .checkpoint(self.pos, self.carry.as_deref(), false)?;
-        }
-        Ok(())
-    }
-
-    /// All points written: the last checkpoint, which marks the chain done.
-    pub(crate) fn commit(mut self) -> Result<(), SweepError> {
-        self.sink.checkpoint(self.pos, self.carry.as_deref(), true)
-    }
-}
-
-/// Compute one chain into its part files; `false` when cancelled part-way (the unfinished
-/// files are dropped, and the chain is redone on resume).
-pub(crate) fn run_chain<S: PointSolver>(
-    mut chain: ChainRun,
-    solver: &mut S,
-    cancel: &AtomicBool,
-    progress: &Progress,
-) -> Result<bool, SweepError> {
-    loop {
-        if cancel.load(Ordering::Relaxed) {
-            return Ok(false);
-        }
-        let Some((params, y0)) = chain.next_point(progress)? else {
-            break;
-        };
-        let (status, report, why) = solve_guarded(solver, params.as_ref(), &y0);
-        chain.record(status, report, why, progress)?;
-    }
-    chain.commit()?;
-    Ok(true)
-}
-
-/// The one call into the solver, with its failures turned into statuses: an invalid model is
-/// `invalid-params`, a panic (a solver bug) is `solver-panic` and costs only this point.
-fn solve_guarded<S: PointSolver>(
-    solver: &mut S,
-    params: &dyn Params,
-    y0: &[f64],
-) -> (Status, Option<PointReport>, Option<String>) {
-    match catch_unwind(AssertUnwindSafe(|| solver.analyze(params, y0))) {
-        Ok(Ok(r)) => {
-            let note = r.note.clone();
-            (Status::of_regime(r.regime), Some(r), note)
-        }
-        Ok(Err(msg)) => (Status::InvalidParams, None, Some(msg)),
-        Err(panic) => {
-            // The solver's scratch may be half-updated: start it afresh.
-            solver.reset();
-            let msg = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            (
-                Status::SolverPanic,
-                None,
-                Some(format!("solver panicked: {msg}")),
-            )
-        }
-    }
-}
 
 /// Merge a complete set of shards in `dir` into `dir/regimes.parquet` and `dir/poincare.parquet`.
 ///
@@ -1092,6 +830,8 @@ mod tests {
     use crate::arrow::record_batch::RecordBatch;
     use crate::plan::Plan;
     use gearsweep_solver::integrate::Stats;
+    use gearsweep_solver::model::family::Params;
+    use gearsweep_solver::report::{PointReport, Regime};
 
     /// Regime from ω_h, final state = y0/2 + ω_h, two Poincaré rows from y0; panics at ω_h = 2.0
     /// and refuses b > 0.45, to exercise both failure paths.
@@ -1129,6 +869,7 @@ mod tests {
                 poincare,
                 dim: y0.len(),
                 final_state: y0.iter().map(|y| y / 2.0 + p.omega_h).collect(),
+                handover: Some(y0.iter().map(|y| y / 2.0 + p.omega_h).collect()),
                 stats: Stats::default(),
                 note: None,
                 floquet_max: None,
@@ -1516,6 +1257,158 @@ mod tests {
             fs::remove_dir_all(&cut),
             fs::remove_dir_all(&bad),
         );
+    }
+
+    /// [`Fake`]'s reports, handed over as a real analysis does and then lingering, so a chain's
+    /// points overlap: odd points (by ω·8) first hand over a provisional state, which even
+    /// ones confirm and odd ones revoke (a retried transient) by handing over another final
+    /// state: the provisional one plus 1. Records how many points were in flight at once.
+    struct Pipelined {
+        in_flight: Arc<AtomicUsize>,
+        most: Arc<AtomicUsize>,
+    }
+
+    impl PointSolver for Pipelined {
+        fn analyze(&mut self, p: &dyn Params, y0: &[f64]) -> Result<PointReport, String> {
+            Fake.analyze(p, y0)
+        }
+        fn analyze_with(
+            &mut self,
+            p: &dyn Params,
+            y0: &[f64],
+            handover: &mut dyn FnMut(gearsweep_solver::classify::Handover<'_>),
+        ) -> Result<PointReport, String> {
+            use gearsweep_solver::classify::Handover;
+            // Counted out on every exit, the panic of `Fake` included.
+            struct Out<'a>(&'a AtomicUsize);
+            impl Drop for Out<'_> {
+                fn drop(&mut self) {
+                    self.0.fetch_sub(1, Ordering::SeqCst);
+                }
+            }
+            let now = self.in_flight.fetch_add(1, Ordering::SeqCst) + 1;
+            let _out = Out(&self.in_flight);
+            self.most.fetch_max(now, Ordering::SeqCst);
+            let mut r = Fake.analyze(p, y0);
+            if let Ok(r) = &mut r {
+                let w = p.get("omega_h").unwrap_or(0.0);
+                let fin = r.final_state.clone();
+                match (w * 8.0).round() as i64 % 4 {
+                    // Final at once.
+                    0 => handover(Handover::Final(Some(&fin))),
+                    // Provisional, confirmed later.
+                    1 | 2 => handover(Handover::Provisional(&fin)),
+                    // Provisional, then revoked by another final state.
+                    _ => {
+                        let other: Vec<f64> = fin.iter().map(|v| v - 1.0).collect();
+                        handover(Handover::Provisional(&other));
+                    }
+                }
+                std::thread::sleep(std::time::Duration::from_millis(30));
+                handover(Handover::Final(Some(&fin)));
+                r.handover = Some(fin);
+            }
+            r
+        }
+        fn reset(&mut self) {}
+    }
+
+    /// A chain pipelined over several workers (points handed over early, provisional hand-overs
+    /// confirmed and revoked, failures on the way) writes the rows of the same chain run one
+    /// point at a time, byte for byte, on any thread count; and its points did overlap.
+    #[test]
+    fn pipelined_chains_write_the_point_by_point_rows() {
+        // ω = 1.5 … 2.5 by 1/16: every case of `Pipelined` and the panic at ω = 2.
+        let p = plan(
+            "[[axis]]\nname = \"omega_h\"\nlinspace = [1.5, 2.5, 17]\n\
+             [run]\nmode = \"continuation\"\n",
+        );
+        let reference = tmp("pipe-ref");
+        go(&p, &reference, RunOptions::default()).expect("point by point");
+        for threads in [1, 2, 4] {
+            let out = tmp(&format!("pipe-{threads}"));
+            let (in_flight, most) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0)));
+            let opts = RunOptions {
+                out: Some(out.clone()),
+                threads: Some(threads),
+                ..Default::default()
+            };
+            let s = run_with(&p, &opts, "fake", false, || Pipelined {
+                in_flight: in_flight.clone(),
+                most: most.clone(),
+            })
+            .expect("pipelined");
+            for f in ["regimes.parquet", "poincare.parquet"] {
+                assert_eq!(
+                    fs::read(reference.join(f)).unwrap(),
+                    fs::read(out.join(f)).unwrap(),
+                    "{threads} threads: {f}"
+                );
+            }
+            let most = most.load(Ordering::SeqCst);
+            match threads {
+                1 => assert_eq!(most, 1),
+                // Two chains, and a chain's next point runs while its current one lingers.
+                4 => assert!(most > 2, "{threads} threads: at most {most} points at once"),
+                _ => {}
+            }
+            assert!(!s.work.is_zero() && s.critical_path < s.work / 2, "{s:?}");
+            let _ = fs::remove_dir_all(&out);
+        }
+        let _ = fs::remove_dir_all(&reference);
+    }
+
+    /// The real analysis through the pipelined runner: the rows of a one-chain continuation
+    /// on 1 and 3 threads are the same bytes, and every point's label, period and λ are those
+    /// of the solver crate's `Analyzer` run by hand along the chain (each point from the
+    /// previous one's final state, the rule of a chain run one point at a time).
+    #[test]
+    fn real_chains_follow_the_final_states_on_any_thread_count() {
+        let text = "[[axis]]\nname = \"omega_h\"\nlinspace = [1.8, 1.95, 7]\n\
+                    [run]\nmode = \"continuation\"\ndirections = \"up\"\n\
+                    [analysis]\ntransient_block = 20\nmax_transient_periods = 400\n\
+                    record_periods = 64\np_max = 16\n\
+                    [integrator]\nrtol = 1e-8\natol = 1e-8\n";
+        let p = plan(text);
+        let mut files = Vec::new();
+        for threads in [1, 3] {
+            let out = tmp(&format!("real-{threads}"));
+            let opts = RunOptions {
+                out: Some(out.clone()),
+                threads: Some(threads),
+                ..Default::default()
+            };
+            run_with(&p, &opts, "real", false, || AnalyzerSolver::new(&p)).expect("runs");
+            files.push(
+                ["regimes.parquet", "poincare.parquet"].map(|f| fs::read(out.join(f)).unwrap()),
+            );
+            if threads == 3 {
+                let r = read_all(&out.join("regimes.parquet"));
+                let lam = col::<Float64Array>(&r, "lyapunov_max");
+                let transient = col::<UInt32Array>(&r, "transient_periods");
+                let mut analyzer =
+                    gearsweep_solver::classify::Analyzer::new(&p.analysis, &p.integrator, 14, 0)
+                        .unwrap();
+                let mut y = p.initial_state.clone();
+                for (row, task) in p.tasks(0).iter().enumerate() {
+                    let model = p
+                        .family
+                        .build(p.params_at(task.point).unwrap().as_ref())
+                        .unwrap();
+                    let want = analyzer.analyze_built(&model, &y);
+                    // (The label may be revised by the orbit check after the analysis.)
+                    assert_eq!(transient.value(row), want.transient_periods, "row {row}");
+                    assert_eq!(
+                        lam.value(row).to_bits(),
+                        want.lyapunov_max.to_bits(),
+                        "row {row}"
+                    );
+                    y = want.usable_final_state().expect("bounded");
+                }
+            }
+            let _ = fs::remove_dir_all(&out);
+        }
+        assert!(files[0] == files[1], "1 and 3 threads differ");
     }
 
     #[test]

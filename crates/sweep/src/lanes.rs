@@ -2,7 +2,7 @@
 //! [`LaneAnalyzer`](gearsweep_solver::batch::LaneAnalyzer), whose point slots each work through
 //! a chain of the plan, taking the next chain from a shared queue when theirs is done.
 //!
-//! The rows are those of the scalar path ([`crate::execute`]'s `run_chain`) bit for bit: the
+//! The rows are those of the scalar path ([`crate::chain`]) bit for bit: the
 //! chain bookkeeping is the same [`ChainRun`], and the batched analysis gives every point the
 //! scalar analysis's report. Failures stay per point: an invalid model is an `invalid-params`
 //! row, and a panic inside the batch (a solver bug) costs nothing but time — the chains that
@@ -19,8 +19,8 @@ use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::family::{BevelFamily, Built};
 use gearsweep_solver::report::PointReport;
 
+use crate::chain::{run_chain, ChainRun};
 use crate::error::SweepError;
-use crate::execute::{run_chain, ChainRun};
 use crate::output::Status;
 use crate::plan::Plan;
 use crate::progress::Progress;

@@ -6,7 +6,10 @@
 //! - [`spec`]: the TOML spec as plain data; [`plan`]: checked into a [`Plan`] of points and
 //!   chains ([`validate`]), with errors that name the file, the field and the allowed values.
 //! - [`execute`]: runs a plan on a rayon pool, one analyzer per worker, with part files, resume
-//!   and shards ([`run`], [`run_plan`], [`merge`]); [`RunOptions`] says how.
+//!   and shards ([`run`], [`run_plan`], [`merge`]); [`RunOptions`] says how. A continuation
+//!   chain is pipelined: its next point starts as soon as the current one hands over its final
+//!   state, so one chain uses several cores; [`checkpoint`]: a chain's rows and hand-over state
+//!   checkpointed every N points or M seconds, so a killed run resumes inside its chains.
 //! - [`output`]: the Parquet datasets (`regimes`, `poincare`) and their columns.
 //! - [`progress`], [`summary`]: what the user sees while and after it runs; [`plot`],
 //!   [`pictures`], [`zones`]: pictures and speed ranges from the output files.
@@ -77,6 +80,7 @@
 //! ```
 pub mod attractors;
 pub mod basins;
+mod chain;
 pub mod checkpoint;
 pub mod error;
 pub mod execute;

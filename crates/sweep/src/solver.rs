@@ -1,7 +1,7 @@
 //! The one place the sweep calls the solver: build the model of a point and analyse it with a
 //! per-worker [`Analyzer`] (its scratch allocated once per worker, reused for every point).
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover};
 use gearsweep_solver::model::family::{Built, Params};
 use gearsweep_solver::orbit::{verify_periodic_built, OrbitSettings, Shooting};
 use gearsweep_solver::report::PointReport;
@@ -13,6 +13,19 @@ use crate::plan::Plan;
 pub(crate) trait PointSolver: Send {
     /// Analyse the model `params` from `y0`; `Err` (a message) when the model is invalid.
     fn analyze(&mut self, params: &dyn Params, y0: &[f64]) -> Result<PointReport, String>;
+    /// [`PointSolver::analyze`], calling `handover` with the state the next point of a chain
+    /// starts from as soon as it is known (see [`Analyzer::analyze_with`]; an `Err` calls it
+    /// not at all). The default hands over the report's [`PointReport::handover`] at the end.
+    fn analyze_with(
+        &mut self,
+        params: &dyn Params,
+        y0: &[f64],
+        handover: &mut dyn FnMut(Handover<'_>),
+    ) -> Result<PointReport, String> {
+        let r = self.analyze(params, y0)?;
+        handover(Handover::Final(r.handover.as_deref()));
+        Ok(r)
+    }
     /// Drop any scratch (after a panic left it in an unknown state).
     fn reset(&mut self);
 }
@@ -65,6 +78,15 @@ impl AnalyzerSolver {
 
 impl PointSolver for AnalyzerSolver {
     fn analyze(&mut self, params: &dyn Params, y0: &[f64]) -> Result<PointReport, String> {
+        self.analyze_with(params, y0, &mut |_| {})
+    }
+
+    fn analyze_with(
+        &mut self,
+        params: &dyn Params,
+        y0: &[f64],
+        handover: &mut dyn FnMut(Handover<'_>),
+    ) -> Result<PointReport, String> {
         let model = self.family.build(params).map_err(|e| e.to_string())?;
         let (dim, n_events) = (model.model().dim(), model.model().n_events());
         // Built on first use, and again only if a point changes the event count (e.g. b = 0).
@@ -77,7 +99,7 @@ impl PointSolver for AnalyzerSolver {
             self.analyzer = Some((dim, n_events, a));
         }
         let (_, _, analyzer) = self.analyzer.as_mut().expect("built above");
-        let mut report = analyzer.analyze_built(&model, y0);
+        let mut report = analyzer.analyze_built_with(&model, y0, handover);
         self.orbits.verify(&model, &mut report);
         Ok(report)
     }

@@ -22,6 +22,10 @@
 //! [run]
 //! mode = "continuation"            # independent | continuation | multistart | orbits
 //! directions = "both"              # continuation and orbits only: both | up | down
+//!                                  # (a chain per direction; each point starts from the state
+//!                                  # its predecessor hands over: its final state, handed over
+//!                                  # as soon as it is known, so the chain's next point starts
+//!                                  # while the rest of the point runs; README, "Continuation")
 //! starts = 8                       # multistart only
 //! seed = 1                         # multistart only
 //! spread = 1.0                     # multistart only: half-width of the random box

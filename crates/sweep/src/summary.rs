@@ -52,6 +52,15 @@ pub struct RunSummary {
     pub elapsed: Duration,
     /// The points computed now were analysed in SIMD-lane batches (`RunOptions::lanes`).
     pub batched: bool,
+    /// Point by point (not batched): the time spent analysing the points computed now, summed
+    /// over the workers, and the critical path, the longest chain's: the time each point took
+    /// to hand over the state the next one started from, plus its last point's analysis. No
+    /// thread count runs the chains faster than `critical_path`; `work / critical_path` is
+    /// how many threads they can keep busy. Zero when not measured (batched runs).
+    pub work: Duration,
+    pub critical_path: Duration,
+    /// Analyses started from a provisional hand-over that was then revoked (redone).
+    pub redone: Duration,
     /// Rows per status (`ok`, `unbounded`, ...).
     pub status_counts: BTreeMap<String, u64>,
     /// 1-D sweeps: the intervals, in the order written.
@@ -202,6 +211,23 @@ impl fmt::Display for RunSummary {
                 ""
             }
         )?;
+        if !self.work.is_zero() && !self.critical_path.is_zero() {
+            writeln!(
+                f,
+                "work: {} of analysis, critical path {} (keeps {:.1} threads busy){}",
+                format_duration(self.work),
+                format_duration(self.critical_path),
+                self.work.as_secs_f64() / self.critical_path.as_secs_f64(),
+                if self.redone.is_zero() {
+                    String::new()
+                } else {
+                    format!(
+                        ", {} redone after revoked hand-overs",
+                        format_duration(self.redone)
+                    )
+                }
+            )?;
+        }
         if let Some((k, n)) = self.shard {
             // A continuation is one chain per direction and a chain is never split: shards
             // beyond the chain count have nothing to do (their files are empty, merge takes them).

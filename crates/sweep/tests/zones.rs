@@ -51,6 +51,7 @@ fn report(regime: Regime, period: Option<u32>, contact: Option<ContactLabel>) ->
         poincare: Vec::new(),
         dim: 14,
         final_state: vec![0.0; 14],
+        handover: None,
         stats: Stats::default(),
         note: None,
         floquet_max: None,

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Continuation sweeps on every core, measured side by side: the embedded paper sweep (two
+# chains) and its one-direction form (`directions = "up"`, one chain), each on 1 and 2 threads,
+# with two builds run alternately (so both see the same machine load), REPS times each; the
+# median wall time of each, and the new build's work and critical path (from its summary).
+# The same bytes are checked (cmp) between every run of a configuration.
+#
+#   scripts/bench-continuation.sh OLD_BINARY NEW_BINARY [REPS]
+#
+# Build the old binary from a worktree: git worktree add /tmp/old REV && (cd /tmp/old &&
+# CARGO_TARGET_DIR=/tmp/old-target cargo build --release).
+set -euo pipefail
+old=$1; new=$2; reps=${3:-3}
+cd "$(dirname "$0")/.."
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+sed 's/^directions = "both"$/directions = "up"/' sweeps/paper.toml > "$tmp/up.toml"
+grep -q '^directions = "up"' "$tmp/up.toml"
+now() { date +%s.%N; }
+median() { sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
+for spec in paper up; do
+  args=(); [ "$spec" = up ] && args=("$tmp/up.toml")
+  for threads in 1 2; do
+    : > "$tmp/old.t"; : > "$tmp/new.t"
+    for r in $(seq "$reps"); do
+      for tag in old new; do
+        bin=$old; [ "$tag" = new ] && bin=$new
+        t0=$(now)
+        "$bin" run "${args[@]}" --threads "$threads" --quiet --out "$tmp/$tag" > "$tmp/$tag.summary"
+        echo "$(now) - $t0" | bc -l >> "$tmp/$tag.t"
+        if [ -f "$tmp/ref-$spec/regimes.parquet" ]; then
+          cmp -s "$tmp/ref-$spec/regimes.parquet" "$tmp/$tag/regimes.parquet" || echo "  $tag $spec: regimes differ"
+          cmp -s "$tmp/ref-$spec/poincare.parquet" "$tmp/$tag/poincare.parquet" || echo "  $tag $spec: poincare differ"
+        else
+          cp -r "$tmp/$tag" "$tmp/ref-$spec"
+        fi
+      done
+    done
+    to=$(median < "$tmp/old.t"); tn=$(median < "$tmp/new.t")
+    printf '%-6s %s thread(s): old %.2f s, new %.2f s, old/new %.2f; new %s\n' "$spec" "$threads" \
+      "$to" "$tn" "$(echo "$to / $tn" | bc -l)" "$(grep '^work' "$tmp/new.summary" || echo '(no work line)')"
+  done
+done
