@@ -41,3 +41,19 @@ for spec in paper up; do
       "$to" "$tn" "$(echo "$to / $tn" | bc -l)" "$(grep '^work' "$tmp/new.summary" || echo '(no work line)')"
   done
 done
+
+# Rows per second of the continuation against points per second of the same ω_h values as an
+# independent sweep (lanes as `auto` chooses), new build, 2 threads, alternating.
+sed -e 's/^mode = "continuation"$/mode = "independent"/' -e '/^directions = /d' sweeps/paper.toml > "$tmp/independent.toml"
+: > "$tmp/cont.t"; : > "$tmp/ind.t"
+for r in $(seq "$reps"); do
+  t0=$(now); "$new" run --threads 2 --quiet --out "$tmp/c" > /dev/null; echo "$(now) - $t0" | bc -l >> "$tmp/cont.t"
+  t0=$(now); "$new" run "$tmp/independent.toml" --threads 2 --quiet --out "$tmp/i" > "$tmp/i.summary"; echo "$(now) - $t0" | bc -l >> "$tmp/ind.t"
+done
+rows_c=$(python3 -c "import pyarrow.parquet as pq; print(pq.read_metadata('$tmp/c/regimes.parquet').num_rows)")
+rows_i=$(python3 -c "import pyarrow.parquet as pq; print(pq.read_metadata('$tmp/i/regimes.parquet').num_rows)")
+tc=$(median < "$tmp/cont.t"); ti=$(median < "$tmp/ind.t")
+printf 'rates, 2 threads: continuation %s rows in %.2f s (%.1f rows/s), independent %s points in %.2f s (%.1f points/s%s), ratio %.2f\n' \
+  "$rows_c" "$tc" "$(echo "$rows_c / $tc" | bc -l)" "$rows_i" "$ti" "$(echo "$rows_i / $ti" | bc -l)" \
+  "$(grep -q 'SIMD-lane' "$tmp/i.summary" && echo ', in SIMD-lane batches')" \
+  "$(echo "($rows_c / $tc) / ($rows_i / $ti)" | bc -l)"

@@ -190,8 +190,51 @@ pub struct Bifurcation {
     /// The orbit there: multipliers, points, arclength, mesh range.
     pub orbit: Point,
     /// What happens: for grazing, which extreme meets which surface (`min x_n = +b`); for a
-    /// period doubling followed, the child branch.
+    /// period doubling, what became of the doubled branch ([`Switch::text`]).
     pub detail: String,
+    /// A period doubling: what became of the doubled branch.
+    pub switch: Option<Switch>,
+}
+
+/// What became of the doubled branch at a period doubling. Branch numbers index the list of
+/// branches the continuation returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Switch {
+    /// Followed onto this new branch.
+    Followed(usize),
+    /// This branch, followed before, is the doubled one (its branch point lies here).
+    Rejoined(usize),
+    /// No period-2p orbit was found next to the doubling.
+    NotFound,
+}
+
+impl Switch {
+    /// The branch the doubling continues on, if any.
+    pub fn child(&self) -> Option<usize> {
+        match *self {
+            Switch::Followed(c) | Switch::Rejoined(c) => Some(c),
+            Switch::NotFound => None,
+        }
+    }
+
+    /// The same with branch numbers moved by `offset` (branches of several continuations
+    /// listed one after another).
+    pub fn offset(self, offset: usize) -> Switch {
+        match self {
+            Switch::Followed(c) => Switch::Followed(c + offset),
+            Switch::Rejoined(c) => Switch::Rejoined(c + offset),
+            Switch::NotFound => Switch::NotFound,
+        }
+    }
+
+    /// The bifurcation's `detail`, for a doubling of a period-`p` branch.
+    pub fn text(&self, p: usize) -> String {
+        match self {
+            Switch::Followed(c) => format!("followed on branch {c} (period {})", 2 * p),
+            Switch::Rejoined(c) => format!("rejoined by branch {c} (period {})", 2 * p),
+            Switch::NotFound => "the period-doubled branch was not found".into(),
+        }
+    }
 }
 
 /// Why one direction of a branch ended.
@@ -440,22 +483,12 @@ impl Continuation {
                         .any(|f| f.kind == Kind::BranchPoint && near(f.parameter))
             });
             if let Some(k) = known {
-                note_switch(
-                    &mut branches[parent],
-                    &at,
-                    p,
-                    &format!("rejoined by branch {k} (period {})", 2 * p),
-                );
+                note_switch(&mut branches[parent], &at, p, Switch::Rejoined(k));
                 continue;
             }
             let child = branches.len();
             let Some(first) = self.switch(build, &at, p) else {
-                note_switch(
-                    &mut branches[parent],
-                    &at,
-                    p,
-                    "the period-doubled branch was not found",
-                );
+                note_switch(&mut branches[parent], &at, p, Switch::NotFound);
                 continue;
             };
             let (walked, found_child, end) = self.walk(build, first.clone(), 1.0, range, 2 * p);
@@ -469,12 +502,7 @@ impl Continuation {
                 &mut found,
                 (End::Doubling, end),
             ));
-            note_switch(
-                &mut branches[parent],
-                &at,
-                p,
-                &format!("followed on branch {child} (period {})", 2 * p),
-            );
+            note_switch(&mut branches[parent], &at, p, Switch::Followed(child));
             for (bif, node) in found {
                 if let (Kind::PeriodDoubling, Some(node)) = (bif.kind, node) {
                     pending.push((child, depth + 1, node, 2 * p));
@@ -985,6 +1013,7 @@ impl Continuation {
                 critical,
                 orbit,
                 detail,
+                switch: None,
             },
             keep,
         ))
@@ -1073,7 +1102,7 @@ impl Continuation {
 /// A located fold's `|dλ/ds|` at most (its multiplier is then within about this of +1).
 const FOLD_SLOPE: f64 = 1e-9;
 
-fn note_switch(branch: &mut Branch, at: &Node, p: usize, what: &str) {
+fn note_switch(branch: &mut Branch, at: &Node, p: usize, switch: Switch) {
     let np = at.x.len() - 1;
     if let Some(b) = branch
         .bifurcations
@@ -1085,7 +1114,8 @@ fn note_switch(branch: &mut Branch, at: &Node, p: usize, what: &str) {
                 .total_cmp(&(y.orbit.parameter - at.x[np]).abs())
         })
     {
-        b.detail = what.to_string();
+        b.switch = Some(switch);
+        b.detail = switch.text(p);
     }
 }
 

@@ -36,7 +36,8 @@
 //! parameter where it lies), `error` (its estimate), `period`, `critical_modulus` and
 //! `critical_argument` (list\<f64\>: the critical multipliers), `floquet_max`, `arclength`,
 //! `detail` (grazing: which extreme meets which surface; a doubling followed: its child
-//! branch), `xn_min`, `xn_max`, and the orbit's point at τ = 0 under the state names. Both files
+//! branch), `child` (u32, null: the branch a doubling continues on, followed or rejoined),
+//! `xn_min`, `xn_max`, and the orbit's point at τ = 0 under the state names. Both files
 //! carry the run's metadata.
 
 use std::collections::HashMap;
@@ -192,7 +193,12 @@ pub fn run(
                 for mut b in found {
                     b.parent = b.parent.map(|p| p + offset);
                     for f in &mut b.bifurcations {
-                        f.detail = renumber(&f.detail, offset);
+                        // A follow numbers its branches from 0; the run from `offset`.
+                        if let Some(sw) = f.switch {
+                            let sw = sw.offset(offset);
+                            f.switch = Some(sw);
+                            f.detail = sw.text(f.period);
+                        }
                     }
                     branches.push(b);
                 }
@@ -229,18 +235,6 @@ pub fn run(
         }
     }
     Ok(summary)
-}
-
-/// "followed on branch 2 (…)" of a follow's own numbering, in the run's.
-fn renumber(detail: &str, offset: usize) -> String {
-    let Some(rest) = detail.strip_prefix("followed on branch ") else {
-        return detail.to_string();
-    };
-    let (num, tail) = rest.split_at(rest.find(' ').unwrap_or(rest.len()));
-    match num.parse::<usize>() {
-        Ok(k) => format!("followed on branch {}{tail}", k + offset),
-        Err(_) => detail.to_string(),
-    }
 }
 
 /// Whether the period-`p` orbit `points` at `lambda` lies on a branch already followed: shooting
@@ -542,6 +536,7 @@ fn bifurcations_batch(
         Field::new("floquet_max", DataType::Float64, true),
         Field::new("arclength", DataType::Float64, false),
         Field::new("detail", DataType::Utf8, false),
+        Field::new("child", DataType::UInt32, true),
         Field::new("xn_min", DataType::Float64, true),
         Field::new("xn_max", DataType::Float64, true),
     ];
@@ -560,6 +555,7 @@ fn bifurcations_batch(
     let mut fmax = Float64Builder::new();
     let mut arclength = Float64Builder::new();
     let mut detail = StringBuilder::new();
+    let mut child = UInt32Builder::new();
     let (mut lo, mut hi) = (Float64Builder::new(), Float64Builder::new());
     let mut states: Vec<Float64Builder> = names.iter().map(|_| Float64Builder::new()).collect();
     let all: Vec<(usize, &Bifurcation)> = branches
@@ -583,6 +579,7 @@ fn bifurcations_batch(
         fmax.append_option(m.is_finite().then_some(m));
         arclength.append_value(f.orbit.arclength);
         detail.append_value(&f.detail);
+        child.append_option(f.switch.and_then(|s| s.child()).map(|c| c as u32));
         lo.append_option(f.orbit.mesh_range.map(|r| r.0));
         hi.append_option(f.orbit.mesh_range.map(|r| r.1));
         for (j, s) in states.iter_mut().enumerate() {
@@ -600,6 +597,7 @@ fn bifurcations_batch(
         Arc::new(fmax.finish()),
         Arc::new(arclength.finish()),
         Arc::new(detail.finish()),
+        Arc::new(child.finish()),
         Arc::new(lo.finish()),
         Arc::new(hi.finish()),
     ];
@@ -619,10 +617,6 @@ mod tests {
         assert_eq!(contact_label(1.2, 2.0, 1.0), Some("no-impact"));
         assert_eq!(contact_label(0.5, 2.0, 1.0), Some("single-sided-impact"));
         assert_eq!(contact_label(-1.5, 2.0, 1.0), Some("double-sided-impact"));
-        assert_eq!(
-            renumber("followed on branch 1 (period 2)", 3),
-            "followed on branch 4 (period 2)"
-        );
         let a = [1.0, 2.0, 3.0, 4.0];
         let b = [3.0, 4.0, 1.0, 2.0];
         assert!(same_cycle(&a, &b, 2, 1, 1e-6) && !same_cycle(&a, &b, 2, 0, 1e-6));

@@ -107,6 +107,34 @@ fn duffing_orbits_locate_the_cascade_and_write_both_files() {
     let parent = column::<UInt32Array>(&r, "parent").unwrap();
     let x = column::<Float64Array>(&r, "x").unwrap();
     assert!(r.num_rows() > 20, "{} rows", r.num_rows());
+    // A followed doubling's `child` is the branch of twice its period whose parent it is, and
+    // its `detail` says so.
+    let child = column::<UInt32Array>(&b, "child").unwrap();
+    let bif_branch = column::<UInt32Array>(&b, "branch").unwrap();
+    let mut followed = 0;
+    for i in (0..b.num_rows()).filter(|&i| child.is_valid(i)) {
+        assert_eq!(kind.value(i), "period-doubling", "row {i}");
+        let c = child.value(i);
+        let p2 = 2 * column::<UInt32Array>(&b, "period").unwrap().value(i);
+        let new_branch = detail.value(i) == format!("followed on branch {c} (period {p2})");
+        assert!(
+            new_branch || detail.value(i) == format!("rejoined by branch {c} (period {p2})"),
+            "{}",
+            detail.value(i)
+        );
+        let rows: Vec<usize> = (0..r.num_rows())
+            .filter(|&j| branch.value(j) == c)
+            .collect();
+        assert!(!rows.is_empty(), "branch {c}");
+        for j in rows {
+            assert_eq!(period.value(j), p2, "branch {c}'s period");
+            if new_branch {
+                assert_eq!(parent.value(j), bif_branch.value(i), "branch {c}'s parent");
+            }
+        }
+        followed += usize::from(new_branch);
+    }
+    assert!(followed >= 2, "{followed} doublings followed");
     for i in 0..r.num_rows() {
         let m = modulus.value(i);
         let m = m.as_any().downcast_ref::<Float64Array>().unwrap();
