@@ -153,14 +153,17 @@ pub struct OrbitArgs {
     /// Period in forcing periods (default: the attractor's, or the guess file's).
     #[arg(long, value_name = "P")]
     pub period: Option<usize>,
-    /// Model preset (see `gearsweep presets`).
-    #[arg(long, default_value = "paper")]
-    pub preset: String,
+    /// Model family (see `gearsweep presets`); `--omega` sets its frequency parameter.
+    #[arg(long, default_value = "bevel-7dof")]
+    pub family: String,
+    /// Model preset (see `gearsweep presets`; default: the family's, `paper` for the bevel pair).
+    #[arg(long)]
+    pub preset: Option<String>,
     /// Override a model parameter: `--set name=value` (repeatable), e.g. `--set b=0.3`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
     /// Start from a state in a JSON file: the output of `orbit --json` or `point --json`, or an
-    /// array of the 14 state components.
+    /// array of the model's state components.
     #[arg(long, value_name = "FILE")]
     pub guess: Option<PathBuf>,
     /// Integration tolerance (rtol = atol) of the map and its variational equation (default

@@ -453,34 +453,51 @@ fn analysis_settings(a: &PointArgs, dim: usize) -> Result<AnalysisSettings> {
     Ok(analysis)
 }
 
-/// `point` for a family other than the bevel pair: the same analysis and orbit check, a
-/// summary in the family's own state names.
-fn run_family(a: &PointArgs) -> Result<ExitCode> {
-    if a.physical.is_some() {
-        bail!("--physical converts the {BEVEL} family's gear pair; --family {} takes dimensionless parameters with --set", a.family);
-    }
-    let family = family(&a.family)?;
-    let preset = a.preset.as_deref().unwrap_or(family.default_preset());
-    let mut params = family.preset(preset)?;
-    for s in &a.set {
-        let (name, value) = s.split_once('=').ok_or_else(|| {
+/// The parameters of family `name`: its preset (default: the family's), then `--set NAME=VALUE`
+/// overrides, then `--omega` on the family's frequency parameter.
+pub fn family_params(
+    name: &str,
+    preset: Option<&str>,
+    sets: &[String],
+    omega: Option<f64>,
+) -> Result<(
+    gearsweep_sweep::families::FamilyRef,
+    String,
+    Box<dyn Params>,
+)> {
+    let family = family(name)?;
+    let preset = preset.unwrap_or(family.default_preset()).to_string();
+    let mut params = family.preset(&preset)?;
+    for s in sets {
+        let (n, value) = s.split_once('=').ok_or_else(|| {
             anyhow!(
                 "--set `{s}`: expected NAME=VALUE; valid names: {}",
                 params.names().join(", ")
             )
         })?;
         params
-            .set(name.trim(), value.trim())
+            .set(n.trim(), value.trim())
             .with_context(|| format!("--set {s}"))?;
     }
-    if let Some(w) = a.omega {
-        let name = family
+    if let Some(w) = omega {
+        let f = family
             .frequency()
-            .ok_or_else(|| anyhow!("--omega: family {} has no frequency parameter", a.family))?;
+            .ok_or_else(|| anyhow!("--omega: family {name} has no frequency parameter"))?;
         params
-            .set_f64(name, w)
+            .set_f64(f, w)
             .with_context(|| format!("--omega {w}"))?;
     }
+    Ok((family, preset, params))
+}
+
+/// `point` for a family other than the bevel pair: the same analysis and orbit check, a
+/// summary in the family's own state names.
+fn run_family(a: &PointArgs) -> Result<ExitCode> {
+    if a.physical.is_some() {
+        bail!("--physical converts the {BEVEL} family's gear pair; --family {} takes dimensionless parameters with --set", a.family);
+    }
+    let (family, preset, params) = family_params(&a.family, a.preset.as_deref(), &a.set, a.omega)?;
+    let preset = preset.as_str();
     let built = family
         .build(params.as_ref())
         .context("invalid model parameters")?;
@@ -551,7 +568,7 @@ fn run_family(a: &PointArgs) -> Result<ExitCode> {
 }
 
 /// A family's parameters as JSON numbers (words stay text).
-fn params_json(p: &dyn Params) -> Value {
+pub fn params_json(p: &dyn Params) -> Value {
     let mut map = serde_json::Map::new();
     for (name, text) in p.entries() {
         let v = p.get(&name).map_or(json!(text), |x| json!(x));

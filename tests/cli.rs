@@ -554,3 +554,77 @@ fn a_continuation_killed_mid_chain_resumes_from_its_checkpoint() {
     assert!(err.contains("checkpoint points"), "{err}");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// `orbit --family`: the two-well Duffing oscillator's period-1 orbit at γ = 0.1, refined and
+/// described in the family's own terms; its multipliers' product is det(monodromy) =
+/// exp(∫ div f dτ) = exp(−δT) (Liouville: div f = −δ for this family), an identity the
+/// shooting does not use. A state of the wrong size in `--guess` and an unknown family are
+/// clear errors.
+#[test]
+fn orbit_of_another_family_obeys_liouville() {
+    let args = [
+        "orbit",
+        "--family",
+        "duffing",
+        "--preset",
+        "two-well",
+        "--omega",
+        "1.2",
+        "--set",
+        "gamma=0.1",
+        "--json",
+    ];
+    let (code, out, err) = gearsweep(&args);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["family"], "duffing");
+    assert_eq!(v["state_names"], serde_json::json!(["x", "v"]));
+    assert!(v["converged"].as_bool().unwrap() && v["stable"].as_bool().unwrap());
+    assert!(v.get("omega_h").is_none(), "{v}");
+    let delta = v["parameters"]["delta"].as_f64().unwrap();
+    let t = v["forcing_period"].as_f64().unwrap();
+    assert!((t - 2.0 * std::f64::consts::PI / 1.2).abs() < 1e-12);
+    let mu: Vec<(f64, f64)> = v["multipliers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| (m[0].as_f64().unwrap(), m[1].as_f64().unwrap()))
+        .collect();
+    assert_eq!(mu.len(), 2);
+    let (re, im) = (
+        mu[0].0 * mu[1].0 - mu[0].1 * mu[1].1,
+        mu[0].0 * mu[1].1 + mu[0].1 * mu[1].0,
+    );
+    let want = (-delta * t).exp();
+    assert!(
+        (re - want).abs() < 1e-8 * want && im.abs() < 1e-10,
+        "{re} {im} vs {want}"
+    );
+    assert_eq!(v["points"][0].as_array().unwrap().len(), 2);
+
+    let dir = std::env::temp_dir().join(format!("gearsweep-cli-orbit-fam-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "[0.1, 0.2, 0.3]").unwrap();
+    let (code, _, err) = gearsweep(&[
+        "orbit",
+        "--family",
+        "duffing",
+        "--omega",
+        "1.2",
+        "--guess",
+        bad.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("2 finite numbers") && err.contains("x, v"),
+        "{err}"
+    );
+    let (code, _, err) = gearsweep(&["orbit", "--family", "nope", "--omega", "1.2"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("--family nope") && err.contains("duffing"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -30,6 +30,8 @@ pub struct FloquetFigure {
     pub section: Vec<(f64, f64)>,
     /// Period in forcing periods (at least 1).
     pub period: usize,
+    /// Names of the phase plane's axes (default `x_n` and `dx_n/dτ`).
+    pub axes: (String, String),
     pub width: u32,
     pub height: u32,
 }
@@ -49,9 +51,17 @@ impl FloquetFigure {
             phase,
             section,
             period,
+            axes: ("x_n".into(), "dx_n/dτ".into()),
             width: 1200,
             height: 560,
         }
+    }
+
+    /// The same figure with the phase plane's axes named `x` and `y` (a model's own state
+    /// names).
+    pub fn with_axes(mut self, x: &str, y: &str) -> Self {
+        self.axes = (x.into(), y.into());
+        self
     }
 }
 
@@ -232,11 +242,10 @@ fn multiplier_panel<DB: DrawingBackend>(
 /// The phase plane: the orbit as a closed line and its section points as dots.
 fn phase_panel<DB: DrawingBackend>(
     cell: &DrawingArea<DB, Shift>,
-    phase: &[(f64, f64)],
-    section: &[(f64, f64)],
-    period: usize,
+    fig: &FloquetFigure,
     fs: f64,
 ) -> Result<PanelLayout, PlotError> {
+    let (phase, section, period) = (&fig.phase[..], &fig.section[..], fig.period);
     let all = || phase.iter().chain(section);
     let xr = {
         let r = finite_range(all().map(|p| &p.0)).unwrap_or((-1.0, 1.0));
@@ -247,7 +256,7 @@ fn phase_panel<DB: DrawingBackend>(
         padded(r.0, r.1, 0.05)
     };
     let caption = format!("orbit, period {period}");
-    let mut chart = panel(cell, &caption, "x_n", "dx_n/dτ", xr, vr, fs)?;
+    let mut chart = panel(cell, &caption, &fig.axes.0, &fig.axes.1, xr, vr, fs)?;
 
     // The closed curve: every stride-th sample, then back to the first.
     let stride = phase.len().div_ceil(MAX_PHASE_SAMPLES).max(1);
@@ -307,7 +316,7 @@ impl Figure for FloquetFigure {
         let split = (0.45 * self.width as f64).round() as i32;
         let (left, right) = body.split_horizontally(split);
         let (multipliers, max_modulus, outside) = multiplier_panel(&left, &self.multipliers, fs)?;
-        let phase = phase_panel(&right, &self.phase, &self.section, self.period, fs)?;
+        let phase = phase_panel(&right, self, fs)?;
         Ok(FloquetLayout {
             multipliers,
             phase,
