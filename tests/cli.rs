@@ -16,6 +16,43 @@ fn gearsweep(args: &[&str]) -> (i32, String, String) {
 
 /// `point --json` carries at least omega_h, every parameter by name, and the Poincaré points as
 /// 14-element arrays in MODEL.md's state order, plus the analysis fields.
+/// `gearsweep` with owned arguments.
+fn gearsweep_owned(args: &[String]) -> (i32, String, String) {
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    gearsweep(&refs)
+}
+
+/// Files in `dir` whose names end with `suffix` (0 while it does not exist).
+fn count_files(dir: &std::path::Path, suffix: &str) -> usize {
+    std::fs::read_dir(dir).map_or(0, |d| {
+        d.filter_map(Result::ok)
+            .filter(|e| e.file_name().to_string_lossy().ends_with(suffix))
+            .count()
+    })
+}
+
+/// Start `gearsweep args` and SIGKILL it as soon as `ready()` holds; `false` if it ended first
+/// or `limit_s` seconds passed.
+fn kill_when(args: &[String], ready: impl Fn() -> bool, limit_s: u64) -> bool {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gearsweep"))
+        .args(args)
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let killed = loop {
+        if ready() {
+            child.kill().unwrap();
+            break true;
+        }
+        if child.try_wait().unwrap().is_some() || t0.elapsed().as_secs() > limit_s {
+            break false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let _ = child.wait();
+    killed
+}
+
 #[test]
 fn point_json_has_the_documented_fields() {
     let (code, out, err) = gearsweep(&["point", "--omega", "1.5", "--json", "--set", "b=0.26"]);
@@ -392,34 +429,11 @@ fn basins_killed_then_resumed_writes_the_same_bytes() {
         .chain([out.display().to_string()])
         .collect()
     };
-    let run = |a: &[String]| {
-        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
-        gearsweep(&refs)
-    };
+    let run = gearsweep_owned;
     let (code, _, err) = run(&args(&clean));
     assert_eq!(code, 0, "{err}");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gearsweep"))
-        .args(args(&cut))
-        .spawn()
-        .unwrap();
     let parts = cut.join("parts");
-    let t0 = std::time::Instant::now();
-    let killed = loop {
-        let n = std::fs::read_dir(&parts).map_or(0, |d| {
-            d.filter_map(Result::ok)
-                .filter(|e| e.file_name().to_string_lossy().ends_with(".parquet"))
-                .count()
-        });
-        if n >= 1 {
-            child.kill().unwrap();
-            break true;
-        }
-        if child.try_wait().unwrap().is_some() || t0.elapsed().as_secs() > 60 {
-            break false;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    let _ = child.wait();
+    let killed = kill_when(&args(&cut), || count_files(&parts, ".parquet") >= 1, 60);
     if killed {
         assert!(!cut.join("attractors.parquet").exists());
         let mut a = args(&cut);
@@ -490,40 +504,12 @@ fn a_continuation_killed_mid_chain_resumes_from_its_checkpoint() {
         .map(|s| s.to_string())
         .collect()
     };
-    let run = |a: &[String]| {
-        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
-        gearsweep(&refs)
-    };
+    let run = gearsweep_owned;
     let (code, _, err) = run(&args(&clean));
     assert_eq!(code, 0, "{err}");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gearsweep"))
-        .args(args(&cut))
-        .spawn()
-        .unwrap();
     let parts = cut.join("parts");
-    let segments = || {
-        std::fs::read_dir(&parts).map_or(0, |d| {
-            d.filter_map(Result::ok)
-                .filter(|e| {
-                    e.file_name()
-                        .to_string_lossy()
-                        .ends_with(".regimes.parquet")
-                })
-                .count()
-        })
-    };
-    let t0 = std::time::Instant::now();
-    let killed = loop {
-        if segments() >= 2 {
-            child.kill().unwrap();
-            break true;
-        }
-        if child.try_wait().unwrap().is_some() || t0.elapsed().as_secs() > 120 {
-            break false;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    let _ = child.wait();
+    let segments = || count_files(&parts, ".regimes.parquet");
+    let killed = kill_when(&args(&cut), || segments() >= 2, 120);
     assert!(
         killed,
         "the chain finished before two checkpoints could be seen"
