@@ -132,7 +132,8 @@ pub(crate) type PointInput = (Box<dyn Params>, Vec<f64>);
 /// A point handed out and not yet written: what it started from, for its row and for a
 /// checkpoint taken just before it.
 struct Issued {
-    /// Tells this issue of the point from an earlier one that was revoked.
+    /// Tells this issue of the point from an earlier one that was revoked (and from every
+    /// issue of other chains).
     gen: u64,
     /// The hand-over it started from (`None`: restarted from the initial state).
     carry: Option<Vec<f64>>,
@@ -206,7 +207,9 @@ impl<'a> ChainRun<'a> {
             handed: true,
             written: state.next,
             flight: BTreeMap::new(),
-            next_gen: 0,
+            // Issue numbers unique across chains: a revoked analysis may still be running
+            // when its chain completes and another chain takes its slot (`run_chains`).
+            next_gen: (c as u64) << 32,
             pending: None,
             times: ChainTimes::default(),
             sink,
@@ -525,7 +528,9 @@ struct Shared<'a, S, F> {
     make_solver: &'a F,
     /// One solver per worker thread, built on first use and reused for every point it runs.
     solvers: Vec<Mutex<Option<S>>>,
-    /// The chains started, by position in `todo` (`None` before it starts and once done).
+    /// The chains in progress, one slot per worker (at most one chain per worker is started at
+    /// a time, another in the slot of one that completes), so memory does not grow with the
+    /// number of chains. `None`: free.
     chains: Vec<Mutex<Option<ChainRun<'a>>>>,
     next_chain: AtomicUsize,
     cancel: &'a AtomicBool,
@@ -544,8 +549,6 @@ struct Shared<'a, S, F> {
     /// (none queued, fewer busy than threads), so speculation never delays confirmed work.
     queued: AtomicUsize,
     busy: AtomicUsize,
-    /// Positions in `todo` of the chains started and not yet complete.
-    active: Mutex<Vec<usize>>,
 }
 
 /// Work and critical path of a pipelined run ([`run_chains`]), summed over its chains (the
@@ -607,7 +610,7 @@ where
         open,
         make_solver,
         solvers: (0..threads.max(1)).map(|_| Mutex::new(None)).collect(),
-        chains: (0..todo.len()).map(|_| Mutex::new(None)).collect(),
+        chains: (0..threads.max(1)).map(|_| Mutex::new(None)).collect(),
         next_chain: AtomicUsize::new(0),
         cancel,
         begun,
@@ -620,11 +623,10 @@ where
         threads: threads.max(1),
         queued: AtomicUsize::new(0),
         busy: AtomicUsize::new(0),
-        active: Mutex::new(Vec::new()),
     };
     rayon::scope(|scope| {
-        for _ in 0..threads.max(1).min(todo.len()) {
-            start_chain(scope, &shared);
+        for slot in 0..threads.max(1).min(todo.len()) {
+            start_chain(scope, &shared, slot);
         }
     });
     let error = shared.error.into_inner().unwrap_or_else(|p| p.into_inner());
@@ -634,9 +636,12 @@ where
     }
 }
 
-/// Start the next chain of the queue (if any, and if the run goes on).
-fn start_chain<'s, 'a: 's, S, F>(scope: &rayon::Scope<'s>, shared: &'s Shared<'a, S, F>)
-where
+/// Start the next chain of the queue (if any, and if the run goes on) in the free `slot`.
+fn start_chain<'s, 'a: 's, S, F>(
+    scope: &rayon::Scope<'s>,
+    shared: &'s Shared<'a, S, F>,
+    slot: usize,
+) where
     S: PointSolver,
     F: Fn() -> S + Sync,
 {
@@ -669,14 +674,13 @@ where
                 Err(e) => return shared.fail(e),
             }
         };
-        *lock(&shared.chains[i]) = Some(chain);
-        lock(&shared.active).push(i);
-        spawn_point(scope, shared, i, k, gen, input);
+        *lock(&shared.chains[slot]) = Some(chain);
+        spawn_point(scope, shared, slot, k, gen, input);
         return;
     }
 }
 
-/// Hand over `h` from issue `gen` of point `k` of the chain at `todo[i]`, and spawn the point
+/// Hand over `h` from issue `gen` of point `k` of the chain in slot `i`, and spawn the point
 /// that can start now, if any.
 fn hand_over<'s, 'a: 's, S, F>(
     scope: &rayon::Scope<'s>,
@@ -718,8 +722,7 @@ where
     if shared.stopped() || !shared.idle_worker() {
         return;
     }
-    let active = lock(&shared.active).clone();
-    for i in active {
+    for i in 0..shared.chains.len() {
         let next = lock(&shared.chains[i]).as_mut().and_then(ChainRun::issue);
         if let Some((k, gen, input)) = next {
             return spawn_point(scope, shared, i, k, gen, input);
@@ -727,7 +730,7 @@ where
     }
 }
 
-/// Analyse issue `gen` of point `k` of the chain at `todo[i]` on whichever worker takes it; it
+/// Analyse issue `gen` of point `k` of the chain in slot `i` on whichever worker takes it; it
 /// hands over to the next point (spawned then) and writes what its finish completes.
 fn spawn_point<'s, 'a: 's, S, F>(
     scope: &rayon::Scope<'s>,
@@ -802,7 +805,6 @@ fn run_point<'s, 'a: 's, S, F>(
         }
         let chain = guard.take().expect("present");
         drop(guard);
-        lock(&shared.active).retain(|&j| j != i);
         {
             let mut t = lock(&shared.times);
             t.work += chain.times.work;
@@ -812,7 +814,7 @@ fn run_point<'s, 'a: 's, S, F>(
         match chain.commit() {
             Ok(()) => {
                 shared.computed.fetch_add(1, Ordering::Relaxed);
-                start_chain(scope, shared);
+                start_chain(scope, shared, i);
             }
             Err(e) => shared.fail(e),
         }

@@ -23,6 +23,7 @@ use std::time::Duration;
 
 use arrow_array::RecordBatch;
 use arrow_schema::SchemaRef;
+use arrow_select::coalesce::BatchCoalescer;
 
 use crate::error::SweepError;
 use crate::output::OpenedFile;
@@ -210,63 +211,32 @@ fn decode_state(s: &str) -> Option<Option<Vec<f64>>> {
 }
 
 /// Re-cuts a stream of batches into batches of exactly `rows` rows (the last one shorter), so
-/// what is written does not depend on how the stream was cut.
-pub(crate) struct Rebatch {
-    schema: SchemaRef,
-    rows: usize,
-    pending: Vec<RecordBatch>,
-    held: usize,
-}
+/// what is written does not depend on how the stream was cut: arrow's `BatchCoalescer`, with
+/// its errors named.
+pub(crate) struct Rebatch(BatchCoalescer);
 
 impl Rebatch {
     pub(crate) fn new(schema: SchemaRef, rows: usize) -> Rebatch {
-        Rebatch {
-            schema,
-            rows: rows.max(1),
-            pending: Vec::new(),
-            held: 0,
-        }
+        Rebatch(BatchCoalescer::new(schema, rows.max(1)))
     }
 
     /// Take `b`; the full batches it completes.
     pub(crate) fn push(&mut self, b: RecordBatch) -> Result<Vec<RecordBatch>, SweepError> {
-        self.held += b.num_rows();
-        self.pending.push(b);
-        let mut out = Vec::new();
-        if self.held < self.rows {
-            return Ok(out);
-        }
-        let all = self.concat()?;
-        let mut at = 0;
-        while all.num_rows() - at >= self.rows {
-            out.push(all.slice(at, self.rows));
-            at += self.rows;
-        }
-        self.held = all.num_rows() - at;
-        if self.held > 0 {
-            self.pending.push(all.slice(at, self.held));
-        }
-        Ok(out)
+        self.0.push_batch(b).map_err(merge_error)?;
+        Ok(std::iter::from_fn(|| self.0.next_completed_batch()).collect())
     }
 
     /// The rows still held, as one batch (`None` if there are none).
     pub(crate) fn finish(mut self) -> Result<Option<RecordBatch>, SweepError> {
-        if self.held == 0 {
-            return Ok(None);
-        }
-        self.concat().map(Some)
+        self.0.finish_buffered_batch().map_err(merge_error)?;
+        Ok(self.0.next_completed_batch())
     }
+}
 
-    fn concat(&mut self) -> Result<RecordBatch, SweepError> {
-        let all =
-            arrow_select::concat::concat_batches(&self.schema, &self.pending).map_err(|e| {
-                SweepError::Arrow {
-                    path: PathBuf::from("(merge)"),
-                    source: e,
-                }
-            })?;
-        self.pending.clear();
-        Ok(all)
+fn merge_error(e: arrow_schema::ArrowError) -> SweepError {
+    SweepError::Arrow {
+        path: PathBuf::from("(merge)"),
+        source: e,
     }
 }
 
