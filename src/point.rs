@@ -7,7 +7,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::{AnyStepper, Method, Settings, Stepper};
 use gearsweep_solver::model::bevel::{BevelGear, DIM, STATE_NAMES, VN, XN};
-use gearsweep_solver::model::family::{Params, BEVEL};
+use gearsweep_solver::model::family::{Built, Params, BEVEL};
 use gearsweep_solver::model::params::{Backlash, BevelParams, NAMES};
 use gearsweep_solver::model::{has_jacobian, Model};
 use gearsweep_solver::orbit::{
@@ -82,34 +82,91 @@ pub fn parameters_json(p: &BevelParams) -> Value {
     Value::Object(map)
 }
 
-/// The recorded attractor re-simulated from the final state with a dense series (for the
-/// figure and the fit-range share): x_n, ẋ_n, the six supports, and ẍ_n.
 /// Samples per period of the re-simulated window: smooth phase-plane curves in the figure.
 const WINDOW_SPP: usize = 128;
 const COL_XN: usize = 0;
 const COL_VN: usize = 1;
 
+/// The recorded attractor re-simulated from the final state with a dense series (for the
+/// figure and the fit-range share): the displacement, its velocity and the components
+/// `extra` (the bevel pair's six supports), and the velocity's derivative.
 struct Window {
     series: TimeSeries,
+    /// Poincaré points, `dim` components each.
     poincare: Vec<f64>,
+    dim: usize,
 }
 
 fn window(
-    gear: &BevelGear,
+    model: &Built,
+    (x, v): (usize, usize),
+    extra: &[usize],
     settings: &Settings,
     report: &PointReport,
     periods: usize,
-    spp: usize,
 ) -> Result<Window> {
-    // Column order of the series: x_n, ẋ_n, then the six supports; one derivative, ẍ_n.
-    let comps = [XN, VN, 0, 1, 2, 3, 4, 5];
-    let mut series = TimeSeries::new(DIM, spp, &comps, &[VN])?;
-    let mut strobe = Strobe::for_model(gear, 0.0)?;
-    let mut st = AnyStepper::new(settings, DIM, gear.n_events());
+    let dim = model.dim();
+    let comps: Vec<usize> = [x, v].iter().chain(extra).copied().collect();
+    let mut series = TimeSeries::new(dim, WINDOW_SPP, &comps, &[v])?;
+    let mut strobe = Strobe::for_model(model.model(), 0.0)?;
+    let mut st = AnyStepper::new(settings, dim, model.n_events());
     st.reset(0.0, &report.final_state);
     let mut poincare = Vec::new();
-    strobe.run_bevel(&mut st, gear, periods, &mut poincare, Some(&mut series));
-    Ok(Window { series, poincare })
+    strobe.run_built(&mut st, model, periods, &mut poincare, Some(&mut series));
+    Ok(Window {
+        series,
+        poincare,
+        dim,
+    })
+}
+
+/// The six-panel figure of a window: time histories, phase plane, Poincaré map and the
+/// displacement's spectrum, its axes named `names`.
+fn point_figure(
+    path: &std::path::Path,
+    w: &Window,
+    (x, v): (usize, usize),
+    title: &str,
+    report: &PointReport,
+    backlash: Option<f64>,
+    names: gearsweep_sweep::plot::PointNames,
+) -> Result<()> {
+    use gearsweep_sweep::plot::{write_point_figure, PointFigure, PointSeries, RegimeClass};
+    let s = &w.series;
+    let xn = s.column(COL_XN);
+    let mut fft = Spectrum::new(xn.len())?;
+    // Lines above 4× the forcing frequency are negligible for these gears; the panel shows
+    // the range that matters.
+    let mut amp = fft.amplitudes(xn)?.to_vec();
+    amp.truncate(4 * xn.len() / WINDOW_SPP + 1);
+    let freq: Vec<f64> = (0..amp.len())
+        .map(|j| j as f64 * WINDOW_SPP as f64 / xn.len() as f64)
+        .collect();
+    let dim = w.dim;
+    let px: Vec<f64> = w.poincare.chunks(dim).map(|r| r[x]).collect();
+    let pv: Vec<f64> = w.poincare.chunks(dim).map(|r| r[v]).collect();
+    let label = match report.period {
+        Some(p) => format!("{} (period {p})", report.regime.as_str()),
+        None => report.regime.as_str().to_string(),
+    };
+    let mut fig = PointFigure::new(
+        PointSeries {
+            t: s.t(),
+            xn,
+            vn: s.column(COL_VN),
+            an: s.derivative(0),
+            poincare_xn: &px,
+            poincare_vn: &pv,
+            freq: &freq,
+            amp: &amp,
+        },
+        &format!("{title}: {label}"),
+    );
+    fig.regime = Some(RegimeClass::classify(report.regime, report.period));
+    fig.backlash = backlash;
+    fig.names = names;
+    write_point_figure(&fig, path)?;
+    Ok(())
 }
 
 pub fn run(a: &PointArgs) -> Result<ExitCode> {
@@ -156,11 +213,12 @@ pub fn run(a: &PointArgs) -> Result<ExitCode> {
     let needs_window = a.plot.is_some() || params.backlash == Backlash::Polynomial;
     let win = if needs_window && report.final_state.iter().all(|v| v.is_finite()) {
         Some(window(
-            &gear,
+            &Built::Bevel(gear.clone()),
+            (XN, VN),
+            &[0, 1, 2, 3, 4, 5],
             &settings,
             &report,
             analysis.record_periods as usize,
-            WINDOW_SPP,
         )?)
     } else {
         None
@@ -175,7 +233,7 @@ pub fn run(a: &PointArgs) -> Result<ExitCode> {
     };
 
     if let (Some(path), Some(w)) = (&a.plot, &win) {
-        plot(path, &gear, &report, w, WINDOW_SPP)?;
+        plot(path, &gear, &report, w)?;
     }
 
     if a.json {
@@ -196,52 +254,17 @@ pub fn run(a: &PointArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn plot(
-    path: &std::path::Path,
-    gear: &BevelGear,
-    report: &PointReport,
-    w: &Window,
-    spp: usize,
-) -> Result<()> {
-    use gearsweep_sweep::plot::{
-        write_point_figure, write_support_figure, PointFigure, PointSeries, RegimeClass,
-        SupportFigure,
-    };
-    let s = &w.series;
-    let xn = s.column(COL_XN);
-    let mut fft = Spectrum::new(xn.len())?;
-    // Lines above 4·ω_h are negligible for these gears; the panel shows the range that matters.
-    let mut amp = fft.amplitudes(xn)?.to_vec();
-    amp.truncate(4 * xn.len() / spp.max(1) + 1);
-    let freq: Vec<f64> = (0..amp.len())
-        .map(|j| j as f64 * spp as f64 / xn.len() as f64)
-        .collect();
-    let pxn: Vec<f64> = w.poincare.chunks(DIM).map(|r| r[XN]).collect();
-    let pvn: Vec<f64> = w.poincare.chunks(DIM).map(|r| r[VN]).collect();
+fn plot(path: &std::path::Path, gear: &BevelGear, report: &PointReport, w: &Window) -> Result<()> {
+    use gearsweep_sweep::plot::{write_support_figure, PointNames, SupportFigure};
     let omega = gear.params().omega_h;
-    let label = match report.period {
-        Some(p) => format!("{} (period {p})", report.regime.as_str()),
-        None => report.regime.as_str().to_string(),
-    };
-    let mut fig = PointFigure::new(
-        PointSeries {
-            t: s.t(),
-            xn,
-            vn: s.column(COL_VN),
-            an: s.derivative(0),
-            poincare_xn: &pxn,
-            poincare_vn: &pvn,
-            freq: &freq,
-            amp: &amp,
-        },
-        &format!("ω_h = {omega}: {label}"),
-    );
-    fig.regime = Some(RegimeClass::classify(report.regime, report.period));
-    fig.backlash = Some(gear.params().b);
-    write_point_figure(&fig, path)?;
+    let b = Some(gear.params().b);
+    let title = format!("ω_h = {omega}");
+    point_figure(path, w, (XN, VN), &title, report, b, PointNames::default())?;
+    let s = &w.series;
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("point");
     let ext = path.extension().and_then(|s| s.to_str()).unwrap_or("png");
     let sup_path = path.with_file_name(format!("{stem}-supports.{ext}"));
+    // Columns 2.. of the window are the six supports.
     let sup = SupportFigure::new(
         s.t(),
         [
@@ -520,13 +543,19 @@ fn run_family(a: &PointArgs) -> Result<ExitCode> {
         verify_periodic_built(&mut shooting, &built, &mut report);
     }
     let elapsed = start.elapsed().as_secs_f64();
-    if a.plot.is_some() {
-        bail!(
-            "--plot draws the {BEVEL} family's figure; for family {} write a sweep's pictures",
-            a.family
-        );
-    }
     let period = model.forcing_period().unwrap_or(f64::NAN);
+    if let Some(path) = &a.plot {
+        let p = params.as_ref();
+        family_plot(
+            path,
+            &family,
+            p,
+            &built,
+            &settings,
+            &report,
+            analysis.record_periods,
+        )?;
+    }
     if a.json {
         let v = json!({
             "family": family.name(),
@@ -565,6 +594,58 @@ fn run_family(a: &PointArgs) -> Result<ExitCode> {
     }
     print_steps(&report, elapsed);
     Ok(ExitCode::SUCCESS)
+}
+
+/// `point --plot` for a family: the point figure in the family's state names, on its phase
+/// plane (the mesh displacement and velocity where it has a mesh, else its first two
+/// components), the backlash marked where it has one.
+fn family_plot(
+    path: &std::path::Path,
+    family: &gearsweep_sweep::families::FamilyRef,
+    params_of: &dyn Params,
+    built: &Built,
+    settings: &Settings,
+    report: &PointReport,
+    record_periods: u32,
+) -> Result<()> {
+    let model = built.model();
+    let dim = model.dim();
+    if model.forcing_period().is_none() {
+        bail!(
+            "--plot draws the motion at the forcing period's section; family {} is not periodically forced",
+            family.name()
+        );
+    }
+    if dim < 2 {
+        bail!(
+            "--plot needs a displacement and a velocity; family {} has {dim} state component",
+            family.name()
+        );
+    }
+    if !report.final_state.iter().all(|v| v.is_finite()) {
+        bail!(
+            "--plot: the point left no finite state to draw ({})",
+            report.regime.as_str()
+        );
+    }
+    let (xv, b) = match model.mesh() {
+        Some(m) => ((m.displacement, m.velocity), Some(m.half_backlash)),
+        None => ((0, 1), None),
+    };
+    let names = family.state_names();
+    let frequency = family.frequency().unwrap_or("the forcing frequency");
+    let w = window(built, xv, &[], settings, report, record_periods as usize)?;
+    let title = match family
+        .frequency()
+        .and_then(|f| Some((f, params_of.get(f)?)))
+    {
+        Some((f, w)) => format!("{}, {f} = {w}", family.name()),
+        None => family.name().to_string(),
+    };
+    let axes = gearsweep_sweep::plot::PointNames::of_states(&names[xv.0], &names[xv.1], frequency);
+    point_figure(path, &w, xv, &title, report, b, axes)?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
 }
 
 /// A family's parameters as JSON numbers (words stay text).

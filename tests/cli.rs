@@ -614,3 +614,80 @@ fn orbit_of_another_family_obeys_liouville() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `point --plot` for a family other than the bevel pair draws the point figure in the
+/// family's state names and forcing frequency (no bevel symbol left on it), with the
+/// backlash marked where the family has a mesh.
+#[test]
+fn point_plot_of_another_family_names_its_states() {
+    let dir = std::env::temp_dir().join(format!("gearsweep-point-plot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let texts = |path: &std::path::Path| -> Vec<String> {
+        let svg = std::fs::read_to_string(path).unwrap();
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                Some(
+                    t.split_once('>')?
+                        .1
+                        .split_once("</text>")?
+                        .0
+                        .trim()
+                        .to_string(),
+                )
+            })
+            .collect()
+    };
+    let svg = dir.join("duffing.svg");
+    let args = [
+        "point", "--family", "duffing", "--preset", "two-well", "--plot",
+    ];
+    let (code, _, err) = gearsweep(&[&args[..], &[svg.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{err}");
+    let t = texts(&svg);
+    for want in [
+        "duffing, omega = 1.2: chaotic",
+        "(f) amplitude spectrum of x",
+        "frequency / omega",
+        "dv/dτ",
+        "|x|",
+    ] {
+        assert!(t.iter().any(|s| s == want), "{want:?} not among {t:?}");
+    }
+    assert!(
+        !t.iter()
+            .any(|s| s.contains("x_n") || s.contains("ω_n") || s.contains("ω_h")),
+        "{t:?}"
+    );
+    // The spur pair has a mesh: its displacement is x, the backlash b = 1 dashed at ±1.
+    let svg = dir.join("spur.svg");
+    let args = ["point", "--family", "spur-1dof", "--omega", "0.9", "--plot"];
+    let (code, _, err) = gearsweep(&[&args[..], &[svg.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{err}");
+    let t = texts(&svg);
+    assert!(
+        t.iter()
+            .any(|s| s == "spur-1dof, omega_h = 0.9: periodic (period 1)"),
+        "{t:?}"
+    );
+    assert!(t.iter().any(|s| s == "frequency / omega_h"), "{t:?}");
+    // The dashes of the backlash lines are the figure's only grey (#828282) strokes.
+    let guides = |p: &std::path::Path| {
+        let text = std::fs::read_to_string(p).unwrap();
+        text.matches("stroke=\"#828282\"").count()
+    };
+    assert!(guides(&svg) > 20, "no dashed backlash lines");
+    assert_eq!(
+        guides(&dir.join("duffing.svg")),
+        0,
+        "the Duffing family has no mesh"
+    );
+    let png = dir.join("spur.png");
+    let (code, _, err) = gearsweep(&[&args[..], &[png.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(std::fs::read(&png)
+        .unwrap()
+        .starts_with(b"\x89PNG\r\n\x1a\n"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

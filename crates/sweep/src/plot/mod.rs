@@ -39,7 +39,7 @@ pub use fractions::{render_fractions, write_fractions, FractionsLayout, Fraction
 pub use html::{render_html, write_html, HtmlReport, ImageSource, ReportFigure, Table};
 pub use point_figure::{
     render_point_figure, render_support_figure, write_point_figure, write_support_figure,
-    PanelLayout, PointFigure, PointSeries, SupportFigure,
+    PanelLayout, PointFigure, PointNames, PointSeries, SupportFigure,
 };
 pub use regime_map::{render_category_map, write_category_map, CategoryGrid, MapLayout, MapPlot};
 

@@ -39,8 +39,51 @@ pub struct PointFigure<'a> {
     pub regime: Option<RegimeClass>,
     /// Half backlash b: dashed lines at x_n = ±b.
     pub backlash: Option<f64>,
+    /// Names of the displacement, its velocity and its acceleration (default `x_n`, `ẋ_n`,
+    /// `ẍ_n`), and of the forcing frequency the spectrum is scaled by (default `ω_h`).
+    pub names: PointNames,
     pub width: u32,
     pub height: u32,
+}
+
+/// What a [`PointFigure`]'s axes call the plotted signals: a model's own state names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PointNames {
+    pub displacement: String,
+    pub velocity: String,
+    pub acceleration: String,
+    pub frequency: String,
+    /// The time axis.
+    pub time: String,
+}
+
+/// The bevel pair's time axis.
+const BEVEL_TIME: &str = "τ (dimensionless time ω_n t)";
+
+impl Default for PointNames {
+    fn default() -> Self {
+        PointNames {
+            displacement: "x_n".into(),
+            velocity: "ẋ_n".into(),
+            acceleration: "ẍ_n".into(),
+            frequency: "ω_h".into(),
+            time: BEVEL_TIME.into(),
+        }
+    }
+}
+
+impl PointNames {
+    /// A displacement `x` and its velocity `v` by their state names, the acceleration as
+    /// d`v`/dτ, the spectrum in units of the forcing frequency `frequency`, time as τ.
+    pub fn of_states(x: &str, v: &str, frequency: &str) -> Self {
+        PointNames {
+            displacement: x.into(),
+            velocity: v.into(),
+            acceleration: format!("d{v}/dτ"),
+            frequency: frequency.into(),
+            time: "τ".into(),
+        }
+    }
 }
 
 impl<'a> PointFigure<'a> {
@@ -50,6 +93,7 @@ impl<'a> PointFigure<'a> {
             title: title.to_string(),
             regime: None,
             backlash: None,
+            names: PointNames::default(),
             width: 1500,
             height: 900,
         }
@@ -284,7 +328,7 @@ fn time_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     name: &'static str,
     caption: &str,
-    y_desc: &str,
+    (t_desc, y_desc): (&str, &str),
     t: &[f64],
     y: &[f64],
     backlash: Option<f64>,
@@ -297,15 +341,7 @@ fn time_panel<DB: DrawingBackend>(
         padded(xr.0, xr.1, 0.05)
     };
     let yr = with_backlash(range_of(y), backlash);
-    let mut chart = panel(
-        area,
-        caption,
-        "τ (dimensionless time ω_n t)",
-        y_desc,
-        xr,
-        yr,
-        fs,
-    )?;
+    let mut chart = panel(area, caption, t_desc, y_desc, xr, yr, fs)?;
     if let Some(b) = backlash.filter(|b| b.is_finite() && *b != 0.0) {
         for yb in [b.abs(), -b.abs()] {
             dashed(&mut chart, (xr.0, yb), (xr.1, yb))?;
@@ -354,13 +390,15 @@ impl Figure for PointFigure<'_> {
         let body = titled(root, &self.title, fs)?;
         let cells = body.split_evenly((2, 3));
         let b = self.backlash;
+        let n = &self.names;
+        let (x, v) = (n.displacement.as_str(), n.velocity.as_str());
         let mut out = Vec::with_capacity(6);
 
         out.push(time_panel(
             &cells[0],
             "xn",
             "(a) displacement",
-            "x_n",
+            (&n.time, x),
             d.t,
             d.xn,
             b,
@@ -370,7 +408,7 @@ impl Figure for PointFigure<'_> {
             &cells[1],
             "vn",
             "(b) velocity",
-            "ẋ_n",
+            (&n.time, v),
             d.t,
             d.vn,
             None,
@@ -380,7 +418,7 @@ impl Figure for PointFigure<'_> {
             &cells[2],
             "an",
             "(c) acceleration",
-            "ẍ_n",
+            (&n.time, &n.acceleration),
             d.t,
             d.an,
             None,
@@ -392,7 +430,7 @@ impl Figure for PointFigure<'_> {
         let (px, pv) = (&d.xn[start..], &d.vn[start..]);
         let xr = with_backlash(range_of(px), b);
         let vr = range_of(pv);
-        let mut chart = panel(&cells[3], "(d) phase plane", "x_n", "ẋ_n", xr, vr, fs)?;
+        let mut chart = panel(&cells[3], "(d) phase plane", x, v, xr, vr, fs)?;
         if let Some(b) = b.filter(|b| b.is_finite() && *b != 0.0) {
             for xb in [b.abs(), -b.abs()] {
                 dashed(&mut chart, (xb, vr.0), (xb, vr.1))?;
@@ -417,15 +455,7 @@ impl Figure for PointFigure<'_> {
             let r = finite_range(d.poincare_vn.iter().chain(pv)).unwrap_or((-1.0, 1.0));
             padded(r.0, r.1, 0.05)
         };
-        let mut chart = panel(
-            &cells[4],
-            "(e) Poincaré map, τ = kT",
-            "x_n",
-            "ẋ_n",
-            xr2,
-            vr2,
-            fs,
-        )?;
+        let mut chart = panel(&cells[4], "(e) Poincaré map, τ = kT", x, v, xr2, vr2, fs)?;
         let dot = colour(self.regime.map_or([200, 30, 30], |c| c.rgb()));
         let radius = if d.poincare_xn.len() > 2000 { 1 } else { 3 };
         chart
@@ -439,7 +469,7 @@ impl Figure for PointFigure<'_> {
             .map_err(drawing)?;
         out.push(layout_of("poincare", &chart, xr2, vr2));
 
-        // Amplitude spectrum over frequency in units of ω_h.
+        // Amplitude spectrum over frequency in units of the forcing frequency.
         let fr = {
             let r = finite_range(d.freq).unwrap_or((0.0, 1.0));
             (r.0.min(0.0), if r.1 > r.0.min(0.0) { r.1 } else { 1.0 })
@@ -448,15 +478,11 @@ impl Figure for PointFigure<'_> {
             let top = finite_range(d.amp).map_or(1.0, |r| r.1);
             (0.0, if top > 0.0 { 1.05 * top } else { 1.0 })
         };
-        let mut chart = panel(
-            &cells[5],
-            "(f) amplitude spectrum of x_n",
-            "frequency / ω_h",
-            "|X_n|",
-            fr,
-            ar,
-            fs,
-        )?;
+        let (title, axis) = (
+            format!("(f) amplitude spectrum of {x}"),
+            format!("frequency / {}", n.frequency),
+        );
+        let mut chart = panel(&cells[5], &title, &axis, &format!("|{x}|"), fr, ar, fs)?;
         let columns = PixelRect::from_area(chart.plotting_area()).width().max(1) as usize;
         chart
             .draw_series(LineSeries::new(envelope(d.freq, d.amp, fr, columns), &LINE))
@@ -505,7 +531,7 @@ impl Figure for SupportFigure<'_> {
                 cell,
                 name,
                 caption,
-                sym,
+                (BEVEL_TIME, sym),
                 self.t,
                 self.supports[i],
                 None,
