@@ -463,3 +463,111 @@ fn frozen_side_jacobian_saves_steps_on_a_kinked_model() {
         "Δλ {d}"
     );
 }
+
+/// The spur pair with one tangent vector, `(x, v, δx, δv)`, written here from the model's
+/// public `rhs_on_sides` and `jacobian_on_sides`, independently of the library's Lyapunov code:
+/// `δy' = J(y) δy` on the step's frozen side.
+struct WithTangent<'a>(&'a dyn Model);
+
+impl Model for WithTangent<'_> {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+        let mut sides = [0i8; 2];
+        let mut g = [0.0; 2];
+        self.0.events(t, &y[..2], &mut g);
+        for (s, g) in sides.iter_mut().zip(g) {
+            *s = if g < 0.0 { -1 } else { 1 };
+        }
+        self.rhs_on_sides(t, y, &sides, d)
+    }
+    fn rhs_on_sides(&self, t: f64, y: &[f64], sides: &[i8], d: &mut [f64]) {
+        let (state, tangent) = d.split_at_mut(2);
+        self.0.rhs_on_sides(t, &y[..2], sides, state);
+        let mut j = [0.0; 4];
+        assert!(self.0.jacobian_on_sides(t, &y[..2], sides, &mut j));
+        tangent[0] = j[0] * y[2] + j[1] * y[3];
+        tangent[1] = j[2] * y[2] + j[3] * y[3];
+    }
+    fn forcing_period(&self) -> Option<f64> {
+        self.0.forcing_period()
+    }
+    fn n_events(&self) -> usize {
+        self.0.n_events()
+    }
+    fn events(&self, t: f64, y: &[f64], g: &mut [f64]) {
+        self.0.events(t, &y[..2], g)
+    }
+}
+
+/// After an event the integrators' first stage is evaluated on the new side. The state's
+/// field is continuous at the kink, the tangent's (J·δy) is not: DOP853 reusing the old side's
+/// last stage made an O(1) inconsistency in the tangent's first stage, an error estimate
+/// proportional to h, and some twenty rejections per event (2,864 rejected against 2,293
+/// accepted steps on the orbit below, where the state alone takes 249). So:
+/// - DOP853 integrates state and tangent across the impacts with no more rejections than the
+///   state alone plus one per event (the redo that lands on it);
+/// - fixed-step RK4 keeps its 4th order in the tangent across them (the error against a
+///   1e-13 DOP853 reference falls ≥ 12× per halving of h; an O(1) first stage at each of the
+///   100 events would cost it orders).
+#[test]
+fn tangents_cross_the_kinks_at_the_cost_and_order_of_the_state() {
+    // The spur pair at Ω_h = 0.5 impacts twice per period (single-sided).
+    let b = built("spur-1dof", "kahraman-singh-1990", &[("omega_h", 0.5)]);
+    let m = b.model();
+    let t = m.forcing_period().unwrap();
+    let mut st = AnyStepper::new(&Settings::default(), 2, 2);
+    st.reset(0.0, &[0.0, 0.0]);
+    st.advance_to(m, 200.0 * t, &mut |_| {});
+    let y = st.y().to_vec();
+    let v = WithTangent(m);
+    let periods = 50;
+    let run = |s: &Settings, model: &dyn Model, y0: &[f64]| {
+        let mut st = AnyStepper::new(s, model.dim(), 2);
+        st.reset(0.0, y0);
+        assert_eq!(
+            st.advance_to(model, periods as f64 * t, &mut |_| {}),
+            gearsweep_solver::integrate::StopReason::Reached
+        );
+        (st.y().to_vec(), st.stats())
+    };
+    let s = Settings::default();
+    let (_, plain) = run(&s, m, &y);
+    let (end, var) = run(&s, &v, &[y[0], y[1], 1.0, 0.0]);
+    println!(
+        "state alone: {} accepted, {} rejected; with tangent: {} accepted, {} rejected; {} events",
+        plain.accepted, plain.rejected, var.accepted, var.rejected, var.events
+    );
+    assert_eq!(var.events, plain.events);
+    assert!(var.events >= 2 * periods as u64, "{} events", var.events);
+    assert!(
+        var.rejected <= plain.rejected + var.events,
+        "{} rejected with the tangent, {} without",
+        var.rejected,
+        plain.rejected
+    );
+    assert!(var.accepted as f64 <= 1.3 * plain.accepted as f64);
+
+    // RK4's order in the tangent, against a tight DOP853 reference.
+    let tight = Settings {
+        rtol: 1e-13,
+        atol: 1e-13,
+        ..Settings::default()
+    };
+    let (reference, _) = run(&tight, &v, &[y[0], y[1], 1.0, 0.0]);
+    assert!((end[2] - reference[2]).abs() < 1e-6 * reference[2].abs().max(1e-3));
+    let rk4_error = |h: f64| {
+        let s = Settings {
+            method: gearsweep_solver::integrate::Method::Rk4 { h },
+            ..Settings::default()
+        };
+        let (e, _) = run(&s, &v, &[y[0], y[1], 1.0, 0.0]);
+        ((e[2] - reference[2]).powi(2) + (e[3] - reference[3]).powi(2)).sqrt()
+    };
+    let errors: Vec<f64> = [0.02, 0.01, 0.005].iter().map(|&h| rk4_error(h)).collect();
+    println!("RK4 tangent errors at h = 0.02, 0.01, 0.005: {errors:?}");
+    for w in errors.windows(2) {
+        assert!(w[0] / w[1] > 12.0, "RK4 tangent errors {errors:?}");
+    }
+}

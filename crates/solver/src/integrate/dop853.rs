@@ -800,6 +800,10 @@ impl Dop853 {
             return false;
         }
         self.events.start(model, self.t, &self.y[..dim]);
+        if self.freeze {
+            // `k_0` is on these sides (they are the state's own).
+            self.sides.copy_from_slice(self.events.sides());
+        }
         self.started = true;
         true
     }
@@ -827,8 +831,22 @@ impl Dop853 {
     #[inline(always)]
     fn attempt<M: Model + ?Sized>(&mut self, model: &M, h: f64) -> Trial {
         let (dim, stride) = (self.dim, self.stride);
-        if self.freeze {
+        if self.freeze && self.events.sides() != &self.sides[..] {
+            // An event was committed since `k_0` was evaluated (the FSAL stage of a step on
+            // the old branch): this step's stages run on the new branch, so its first stage
+            // must too. The state's field is continuous at a kink, but a variational system's
+            // is not (J jumps there): the old branch's derivative, reused, would be an O(1)
+            // inconsistency in the tangents' first stage, an O(h) error estimate, and some
+            // twenty rejections down to h ≈ 1e-8 after every event.
             self.sides.copy_from_slice(self.events.sides());
+            stage_rhs(
+                model,
+                Some(&self.sides[..]),
+                self.t,
+                &self.y[..dim],
+                &mut self.k[..dim],
+            );
+            self.stats.rhs_evals += 1;
         }
         let sides = self.freeze.then_some(&self.sides[..]);
         let (t, y, k, yt) = (self.t, &self.y[..], &mut self.k[..], &mut self.ytmp[..]);

@@ -28,6 +28,14 @@
 //! low-order error at some events). With the default `rhs_on_sides` the redo is repeated
 //! instead, see 2, and the order is recovered only in part (see the tests' numbers).
 //!
+//! **The first stage after an event.** Once a crossing is committed, the drivers evaluate the
+//! next step's first stage on the new branch (DOP853 instead of reusing its last stage, RK4
+//! instead of reusing `f(t_end)`). For the state alone this changes only rounding, since the
+//! mesh force is continuous at the kink; a variational system's tangent dynamics `J·δy` are
+//! not, and the old branch's value made an O(1) inconsistency in the first stage: DOP853
+//! met it with an error estimate proportional to `h` and about twenty rejections per event,
+//! RK4 lost its order in the tangents (test `tangents_cross_the_kinks_at_the_cost_and_order_of_the_state`).
+//!
 //! **Restart points.** Right after an event the state sits on the surface and `g ≈ 0` there with
 //! either sign (rounding). The locator does not trust that sign: it keeps, per event, the side
 //! the trajectory has moved to (`side`), flipped when the event is committed. A crossing is a

@@ -116,8 +116,13 @@ impl Rk4 {
     fn step<M: Model + ?Sized>(&mut self, model: &M, h: f64, t_new: f64) -> bool {
         let t = self.t;
         let half = 0.5 * h;
-        if self.freeze {
+        if self.freeze && self.events.sides() != &self.sides[..] {
+            // An event was committed since `f0` was evaluated on the old branch: this step
+            // runs on the new one, so `f0` must too (as in DOP853, where the reused FSAL stage
+            // made a variational system's tangents inconsistent after every event).
             self.sides.copy_from_slice(self.events.sides());
+            stage_rhs(model, Some(&self.sides[..]), t, &self.y, &mut self.f0);
+            self.stats.rhs_evals += 1;
         }
         let sides = self.freeze.then_some(&self.sides[..]);
         for i in 0..self.y.len() {
@@ -205,6 +210,10 @@ impl Rk4 {
                 return StopReason::NonFinite;
             }
             self.events.start(model, self.t, &self.y);
+            if self.freeze {
+                // `f0` is on these sides (they are the state's own).
+                self.sides.copy_from_slice(self.events.sides());
+            }
             self.started = true;
         }
         let mut steps: u64 = 0;
