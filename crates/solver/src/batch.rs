@@ -26,6 +26,12 @@
 //! - the retried transient after a Lyapunov run frees the variational lane and queues for a
 //!   plain lane, where the snapshot is restored (into whichever plain lane is free).
 //!
+//! **Chains.** A continuation's next point starts from its predecessor's final state, which
+//! most points know once their first record is judged, long before their Lyapunov run ends.
+//! The analyzer tells the source then ([`PointSource::handed_over`]), so the next point can
+//! take a slot while its predecessor is still in the variational batch; a source with nothing
+//! ready yet answers [`Offer::Later`] and is asked again after the next hand-over or report.
+//!
 //! Each round places the queued points (first in, first out; before any new point), refills
 //! free plain lanes from the [`PointSource`] while slots are free, then runs *one* batch until
 //! one of its lanes stops: the batch with more occupied lanes (ties alternate), never an empty
@@ -77,15 +83,35 @@ const N: usize = 14;
 /// The variational batch's components per lane: the state and one tangent vector.
 const NV: usize = 2 * N;
 
+/// What a [`PointSource`] offers a free slot.
+#[derive(Debug, Clone)]
+pub enum Offer {
+    /// A point: its model and initial state (at τ = 0).
+    Point(Box<BevelGear>, Vec<f64>),
+    /// Nothing yet: a point in flight must first hand over (a continuation's next point
+    /// starts from its predecessor's final state). The slot is asked again after the next
+    /// [`PointSource::handed_over`] or [`PointSource::finished`]. Only a source with a point in
+    /// flight may say so.
+    Later,
+    /// Nothing for this slot in this [`LaneAnalyzer::run`]: it is not asked again.
+    Never,
+}
+
 /// Where a [`LaneAnalyzer`] takes its points from and gives its reports to.
 pub trait PointSource {
-    /// The next point for point slot `slot` (`0..POINTS`): its model and initial state (at
-    /// τ = 0), or `None` when no work is left for that slot (it is not asked again in this
-    /// [`LaneAnalyzer::run`]). A slot is asked again after its [`PointSource::finished`] (as
-    /// soon as a plain lane is free, before any slot that has not had a point yet), and `run`
-    /// returns only once every slot has answered `None`, so a continuation can keep a chain of
-    /// points on one slot and always sees its end.
-    fn next(&mut self, slot: usize) -> Option<(BevelGear, Vec<f64>)>;
+    /// What point slot `slot` (`0..POINTS`) takes next. A slot is asked again after its
+    /// [`PointSource::finished`] (as soon as a plain lane is free, before any slot that has
+    /// not had a point yet), and `run` returns only once every slot has answered
+    /// [`Offer::Never`] and no point is in flight, so a continuation always sees its end.
+    fn next(&mut self, slot: usize) -> Offer;
+    /// The point in `slot` has its final state for a successor (`None`: it has none, e.g. it
+    /// blew up), before the rest of its analysis: the state [`PointReport::handover`] of its
+    /// report will carry. Called as soon as it is known, which for most points is the end of
+    /// the first record (see `Analyzer::analyze_with`); a point whose state is only known at
+    /// its end gets no call, only its report. The default ignores it.
+    fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
+        let _ = (slot, state);
+    }
     /// The report of the point `slot` last took.
     fn finished(&mut self, slot: usize, report: PointReport);
 }
@@ -272,6 +298,8 @@ pub struct LaneAnalyzer {
     wait_variational: VecDeque<usize>,
     /// Reports of slots that finished during the last batch call, handed out afterwards.
     done: Vec<Option<PointReport>>,
+    /// Slots whose point handed over its final state during the last batch call, in order.
+    handed: Vec<usize>,
     /// The variational batch ran last (ties alternate).
     ran_variational: bool,
     spectrum: Spectrum,
@@ -362,6 +390,7 @@ impl LaneAnalyzer {
             wait_plain: VecDeque::with_capacity(POINTS),
             wait_variational: VecDeque::with_capacity(POINTS),
             done: (0..POINTS).map(|_| None).collect(),
+            handed: Vec::with_capacity(POINTS),
             ran_variational: false,
             spectrum: Spectrum::new(samples)?,
             peaks: Vec::with_capacity(s.spectrum_peaks),
@@ -395,6 +424,7 @@ impl LaneAnalyzer {
     pub fn run(&mut self, source: &mut dyn PointSource) {
         self.free.clear();
         self.free.extend(0..POINTS);
+        self.handed.clear();
         loop {
             self.place_waiting();
             // (Reports only if a lane refused a queued point's model, which `compatible` rules
@@ -426,8 +456,16 @@ impl LaneAnalyzer {
         }
     }
 
-    /// The reports of finished slots to the source; the slots become the next ones asked.
+    /// Early hand-overs, then the reports of finished slots, to the source; the finished
+    /// slots become the next ones asked.
     fn hand_out(&mut self, source: &mut dyn PointSource) {
+        for s in std::mem::take(&mut self.handed) {
+            let state = match &self.done[s] {
+                Some(r) => r.handover.as_deref(),
+                None => self.slots[s].report.handover.as_deref(),
+            };
+            source.handed_over(s, state);
+        }
         // Reversed, so that the front of the free list is the lowest finished slot.
         for s in (0..POINTS).rev() {
             if let Some(report) = self.done[s].take() {
@@ -523,9 +561,15 @@ impl LaneAnalyzer {
             let Some(s) = self.free.pop_front() else {
                 return;
             };
-            // A slot without work leaves the free list for the rest of this run.
-            let Some((gear, y0)) = source.next(s) else {
-                continue;
+            let (gear, y0) = match source.next(s) {
+                Offer::Point(gear, y0) => (*gear, y0),
+                Offer::Later => {
+                    // Asked again after the next hand-over or report.
+                    self.free.push_front(s);
+                    return;
+                }
+                // A slot without work leaves the free list for the rest of this run.
+                Offer::Never => continue,
             };
             let fits = y0.len() == N
                 && y0.iter().all(|v| v.is_finite())
@@ -729,6 +773,7 @@ impl LaneAnalyzer {
                 let slot = &mut self.slots[s];
                 if !evidence.may_retry(&slot.report, slot.used, slot.periodic_only) {
                     slot.report.handover = slot.report.usable_final_state();
+                    self.handed.push(s);
                 }
                 if self.settings.lyapunov {
                     self.leave_plain(s, l);

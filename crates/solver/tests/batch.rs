@@ -2,7 +2,7 @@
 //! slot and lanes a point runs in, whatever runs next to it, and whether it waited for a lane
 //! (`gearsweep_solver::batch`).
 
-use gearsweep_solver::batch::{LaneAnalyzer, LaneCounters, PointSource, LANES, POINTS};
+use gearsweep_solver::batch::{LaneAnalyzer, LaneCounters, Offer, PointSource, LANES, POINTS};
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::bevel::BevelGear;
@@ -34,14 +34,16 @@ impl ListSource {
 }
 
 impl PointSource for ListSource {
-    fn next(&mut self, slot: usize) -> Option<(BevelGear, Vec<f64>)> {
+    fn next(&mut self, slot: usize) -> Offer {
         assert!(self.current[slot].is_none(), "slot {slot} asked while busy");
         let i = self.next;
-        let p = self.points.get(i)?.clone();
+        let Some((gear, y0)) = self.points.get(i).cloned() else {
+            return Offer::Never;
+        };
         self.next += 1;
         self.current[slot] = Some(i);
         self.slots_used[i] = slot;
-        Some(p)
+        Offer::Point(Box::new(gear), y0)
     }
     fn finished(&mut self, slot: usize, report: PointReport) {
         let i = self.current[slot].take().expect("slot had a point");

@@ -189,8 +189,8 @@ pub(crate) struct ChainRun<'a> {
     /// Points handed out and not yet written, by index.
     flight: BTreeMap<usize, Issued>,
     next_gen: u64,
-    /// The point last handed out by [`ChainRun::next_point`], for handing it out again.
-    pending: Option<(usize, u64, PointInput)>,
+    /// The point last handed out by [`ChainRun::next_point`].
+    pending: Option<(usize, u64)>,
     pub(crate) times: ChainTimes,
     sink: ChainSink<'a>,
 }
@@ -411,41 +411,42 @@ impl<'a> ChainRun<'a> {
         Ok(())
     }
 
-    /// The next point to solve, one point at a time: handed out again, with the same start
-    /// state, while it is not recorded (so a chain whose solver was lost, e.g. to a panic in a
-    /// batch, goes on where it was); `None` when the chain is done. Invalid points' rows are
-    /// written on the way.
+    /// The next point to solve, one point at a time ([`run_chain`], which takes its index and
+    /// issue back from `pending` once it is solved); `None` when the chain is done. Invalid
+    /// points' rows are written on the way.
     pub(crate) fn next_point(
         &mut self,
         progress: &Progress,
     ) -> Result<Option<PointInput>, SweepError> {
-        if let Some((_, _, (params, y0))) = &self.pending {
-            return Ok(Some((params.clone(), y0.clone())));
-        }
         let next = self.issue();
         // Invalid points issued on the way are finished: write their rows.
         self.flush(progress)?;
-        Ok(next.map(|(k, gen, (params, y0))| {
-            self.pending = Some((k, gen, (params.clone(), y0.clone())));
-            (params, y0)
+        Ok(next.map(|(k, gen, input)| {
+            self.pending = Some((k, gen));
+            input
         }))
     }
 
-    /// The outcome of the point last handed out by [`ChainRun::next_point`]: it hands over
-    /// its report's [`PointReport::handover`] (nothing without a report).
-    pub(crate) fn record(
-        &mut self,
-        status: Status,
-        report: Option<PointReport>,
-        why: Option<String>,
-        progress: &Progress,
-    ) -> Result<(), SweepError> {
-        let Some((k, gen, _)) = self.pending.take() else {
-            return Ok(());
+    /// Forget every point handed out and not finished, and whatever was finished after the
+    /// first of them: the chain goes on from its first unfinished point, from the state that
+    /// point started from (so a chain whose solver was lost with several points in flight,
+    /// e.g. to a panic in a batch, continues with the same rows).
+    pub(crate) fn rewind(&mut self) {
+        self.pending = None;
+        let first = self
+            .flight
+            .iter()
+            .find(|(_, i)| i.outcome.is_none())
+            .map(|(&k, _)| k);
+        let Some(k) = first else {
+            return;
         };
-        let state = report.as_ref().and_then(|r| r.handover.clone());
-        self.hand_over(k, gen, Handover::Final(state.as_deref()));
-        self.finish(k, gen, (status, report, why), None, progress)
+        let dropped = self.flight.split_off(&k);
+        let start = dropped.into_values().next().expect("point k is in flight");
+        self.issued = k;
+        self.carry = start.carry;
+        self.carry_final = true;
+        self.handed = true;
     }
 
     /// All points written: the last checkpoint, which marks the chain done.
@@ -478,7 +479,7 @@ pub(crate) fn run_chain<S: PointSolver>(
                 handed = Some(y.map(<[f64]>::to_vec));
             }
         });
-        let Some((k, gen, _)) = chain.pending.take() else {
+        let Some((k, gen)) = chain.pending.take() else {
             break;
         };
         chain.hand_over(k, gen, Handover::Final(handed.flatten().as_deref()));

@@ -67,15 +67,20 @@ pub struct RunOptions {
 
 /// When a run analyses its points in SIMD-lane batches ([`RunOptions::lanes`]).
 ///
-/// A batch fills its lanes with chains, one chain per lane, so it pays only when there are
-/// many more chains than lanes: a 1-D continuation (two chains) would keep 2 of 8 lanes busy
-/// and run slower than one point at a time. Batching needs DOP853 and at most one Lyapunov
-/// exponent ([`gearsweep_solver::batch::batchable`]); other settings always run point by point.
+/// A batch fills its lanes with the points of several chains, so it pays only when there are
+/// more chains than lanes: a 1-D continuation (two chains, each with its front point and one
+/// or two before it in their Lyapunov runs) keeps 2 of 8 plain lanes busy and runs 1.6×
+/// slower than point by point; from 4 continuation chains per worker it breaks even, from 8
+/// it gains 1.6× (`scripts/bench-continuation-lanes.sh`, docs/performance.md). Batching
+/// needs DOP853 and at most one Lyapunov exponent ([`gearsweep_solver::batch::batchable`]);
+/// other settings always run point by point.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Lanes {
     /// Batched when the settings allow it, every worker has at least
-    /// [`Lanes::AUTO_CHAINS_PER_LANE`] chains per lane to compute, and the CPU has the batch's
-    /// vector copies (AVX2 + FMA at least: without them a batch only adds bookkeeping).
+    /// [`Lanes::AUTO_CHAINS_PER_LANE`] independent chains (or
+    /// [`Lanes::AUTO_CONTINUED_CHAINS_PER_LANE`] continuation chains) per lane to compute, and
+    /// the CPU has the batch's vector copies (AVX2 + FMA at least: without them a batch only
+    /// adds bookkeeping).
     #[default]
     Auto,
     /// Batched whenever the settings allow it.
@@ -88,6 +93,11 @@ impl Lanes {
     /// Chains per lane and worker from which [`Lanes::Auto`] batches: with 4 refills per lane,
     /// the lanes that idle while the last chains drain cost at most about a quarter of the run.
     pub const AUTO_CHAINS_PER_LANE: usize = 4;
+    /// The same for continuation chains (`continuation`, `orbits` and `basins` modes), which
+    /// keep a lane busy for many points and fill the variational batch with the points behind
+    /// their front: one per lane (8 per worker) gained 1.6× on 2 threads, 4 per worker broke
+    /// even, 2 lost 1.7× (`scripts/bench-continuation-lanes.sh`).
+    pub const AUTO_CONTINUED_CHAINS_PER_LANE: usize = 1;
 
     /// The mode named `auto`, `on` or `off`.
     pub fn parse(s: &str) -> Result<Lanes, String> {
@@ -439,6 +449,10 @@ where
             computed: &computed,
             progress: &progress,
             open: &open,
+            per_worker: todo
+                .len()
+                .div_ceil(pool.current_num_threads().max(1))
+                .max(1),
         };
         for outcome in pool.broadcast(|_| crate::lanes::work(&queue)) {
             outcome?;
@@ -571,7 +585,12 @@ where
 /// on `threads` workers: its settings allow it (points the batch cannot take are still
 /// analysed one by one inside it) and `mode` asks for it.
 fn use_lanes(plan: &Plan, mode: Lanes, chains: usize, threads: usize) -> bool {
-    let enough = chains >= Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES * threads;
+    let per_lane = if plan.continues() {
+        Lanes::AUTO_CONTINUED_CHAINS_PER_LANE
+    } else {
+        Lanes::AUTO_CHAINS_PER_LANE
+    };
+    let enough = chains >= per_lane * gearsweep_solver::batch::LANES * threads;
     // Only families with a SIMD-lane model batch (`Family::batches`: the bevel pair); the
     // others run point by point whatever `--lanes` says.
     plan.family.batches()
@@ -879,19 +898,32 @@ mod tests {
         fn reset(&mut self) {}
     }
 
-    /// `Lanes::Auto` batches from 4 chains per lane and worker on, `On` whenever the settings
+    /// `Lanes::Auto` batches from 4 independent chains (1 continuation chain) per lane and
+    /// worker on, `On` whenever the settings
     /// allow it, `Off` never; settings the batch cannot serve (BDF) never batch.
     #[test]
     fn lanes_auto_batches_only_with_enough_chains() {
         let dop = plan("[[axis]]\nname = \"omega_h\"\nvalues = [1.5]\n");
         let bdf =
             plan("[[axis]]\nname = \"omega_h\"\nvalues = [1.5]\n[integrator]\nmethod = \"bdf\"\n");
+        let chained = plan(
+            "[[axis]]\nname = \"omega_h\"\nvalues = [1.5, 1.6]\n[run]\nmode = \"continuation\"\n",
+        );
         let per_worker = Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES;
+        let chained_per_worker =
+            Lanes::AUTO_CONTINUED_CHAINS_PER_LANE * gearsweep_solver::batch::LANES;
+        assert!(chained_per_worker < per_worker);
         for threads in [1, 2, 5] {
             let enough = per_worker * threads;
             // On a CPU without AVX2 + FMA, `auto` never batches.
             assert_eq!(use_lanes(&dop, Lanes::Auto, enough, threads), simd_lanes());
             assert!(!use_lanes(&dop, Lanes::Auto, enough - 1, threads));
+            let chains = chained_per_worker * threads;
+            assert_eq!(
+                use_lanes(&chained, Lanes::Auto, chains, threads),
+                simd_lanes()
+            );
+            assert!(!use_lanes(&chained, Lanes::Auto, chains - 1, threads));
             assert!(use_lanes(&dop, Lanes::On, 1, threads));
             assert!(!use_lanes(&dop, Lanes::Off, enough, threads));
             for mode in [Lanes::Auto, Lanes::On, Lanes::Off] {

@@ -1,6 +1,11 @@
 //! The batched execution path: each worker thread runs one
-//! [`LaneAnalyzer`](gearsweep_solver::batch::LaneAnalyzer), whose point slots each work through
-//! a chain of the plan, taking the next chain from a shared queue when theirs is done.
+//! [`LaneAnalyzer`](gearsweep_solver::batch::LaneAnalyzer), whose point slots take the points
+//! of the worker's chains, taking the next chain from a shared queue when they have no point
+//! ready. A chain's next point starts as soon as its predecessor hands over its final state
+//! (for most points the end of the first record; `PointSource::handed_over`), so one chain has
+//! several points in flight: its front in the plain batch (transient and record), the points
+//! before it in the variational batch (their Lyapunov runs). Only final states are handed
+//! over here (no provisional starts), so nothing is ever redone.
 //!
 //! The rows are those of the scalar path ([`crate::chain`]) bit for bit: the
 //! chain bookkeeping is the same [`ChainRun`], and the batched analysis gives every point the
@@ -14,7 +19,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::AtomicU64;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use gearsweep_solver::batch::{LaneAnalyzer, PointSource, POINTS};
+use gearsweep_solver::batch::{LaneAnalyzer, Offer, PointSource, POINTS};
+use gearsweep_solver::classify::Handover;
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::family::{BevelFamily, Built};
 use gearsweep_solver::report::PointReport;
@@ -33,6 +39,9 @@ use crate::solver::{AnalyzerSolver, OrbitCheck};
 pub(crate) static PANIC_AT_OMEGA: AtomicU64 = AtomicU64::new(u64::MAX);
 #[cfg(test)]
 pub(crate) static PANICS: AtomicUsize = AtomicUsize::new(0);
+/// Test hook: the most points of one chain a worker has had in flight at once.
+#[cfg(test)]
+pub(crate) static MAX_IN_FLIGHT: AtomicUsize = AtomicUsize::new(0);
 
 /// What the workers share: the queue of chains still to compute and the run's flags.
 pub(crate) struct Queue<'a> {
@@ -48,6 +57,9 @@ pub(crate) struct Queue<'a> {
     pub(crate) progress: &'a Progress,
     /// Opens the part files of chain `c`.
     pub(crate) open: &'a (dyn Fn(usize) -> Result<ChainRun<'a>, SweepError> + Sync),
+    /// Chains a worker works on at once, at most: the chains spread over the workers (a
+    /// worker with them all would leave the others idle).
+    pub(crate) per_worker: usize,
 }
 
 impl<'a> Queue<'a> {
@@ -66,21 +78,40 @@ impl<'a> Queue<'a> {
     }
 }
 
+/// A point of this worker in a slot: its chain (index into `Feeder::chains`), its index and
+/// issue in that chain, its model (for the orbit check of its report), and whether it has
+/// handed over already.
+struct InFlight {
+    chain: usize,
+    k: usize,
+    gen: u64,
+    model: Built,
+    handed: bool,
+}
+
 /// One worker's point slots ([`POINTS`] of them, more than the SIMD lanes: points wait between
-/// the batch's two integrations): the chain each slot is working through.
+/// the batch's two integrations) and the chains they work on. A slot takes the next point of
+/// any of the worker's chains whose previous point has handed over its final state, so one
+/// chain has several points in flight (its front in a transient or record, the points before
+/// it in their Lyapunov runs); with no point ready it begins another chain, up to
+/// `Queue::per_worker`, and otherwise waits ([`Offer::Later`]).
 struct Feeder<'q, 'a> {
     queue: &'q Queue<'a>,
+    /// The chains this worker has begun and not committed (`None`: a free entry).
     chains: Vec<Option<ChainRun<'a>>>,
-    /// The model of the point each slot holds, for the orbit check of its report.
-    models: Vec<Option<Built>>,
+    slots: Vec<Option<InFlight>>,
     orbits: OrbitCheck,
     error: Option<SweepError>,
 }
 
-impl Feeder<'_, '_> {
-    /// Chain of `slot` is done: make its files visible.
-    fn commit(&mut self, slot: usize) {
-        if let Some(chain) = self.chains[slot].take() {
+impl<'a> Feeder<'_, 'a> {
+    fn active(&self) -> usize {
+        self.chains.iter().filter(|c| c.is_some()).count()
+    }
+
+    /// Chain `i` has written every row: make its files visible.
+    fn commit(&mut self, i: usize) {
+        if let Some(chain) = self.chains[i].take() {
             match chain.commit() {
                 Ok(()) => {
                     self.queue.computed.fetch_add(1, Ordering::Relaxed);
@@ -89,73 +120,135 @@ impl Feeder<'_, '_> {
             }
         }
     }
-}
 
-impl PointSource for Feeder<'_, '_> {
-    fn next(&mut self, slot: usize) -> Option<(BevelGear, Vec<f64>)> {
-        loop {
-            // After an error or a cancel, no new points: the lanes drain, and unfinished
-            // chains are dropped (their temporaries removed) as on the scalar path.
-            if self.error.is_some() || self.queue.cancel.load(Ordering::Relaxed) {
-                return None;
-            }
-            if self.chains[slot].is_none() {
-                match self.queue.take()? {
-                    Ok(chain) => self.chains[slot] = Some(chain),
-                    Err(e) => {
-                        self.error = Some(e);
-                        return None;
-                    }
-                }
-            }
-            let chain = self.chains[slot].as_mut()?;
-            match chain.next_point(self.queue.progress) {
-                Err(e) => self.error = Some(e),
-                Ok(None) => self.commit(slot),
-                Ok(Some((params, y0))) => {
-                    #[cfg(test)]
-                    if PANIC_AT_OMEGA.load(Ordering::SeqCst)
-                        == params.get("omega_h").unwrap_or(0.0).to_bits()
-                    {
-                        PANICS.fetch_add(1, Ordering::SeqCst);
-                        panic!(
-                            "injected: a bug in the batch at omega_h = {:?}",
-                            params.get("omega_h")
-                        );
-                    }
-                    // Only the bevel family batches (`Family::batches`, checked when the run
-                    // chose this path).
-                    let gear = BevelFamily::params(params.as_ref()).and_then(BevelGear::new);
-                    match gear {
-                        Ok(gear) => {
-                            self.models[slot] = Some(Built::Bevel(gear.clone()));
-                            return Some((gear, y0));
-                        }
-                        Err(e) => {
-                            let why = Some(e.to_string());
-                            let progress = self.queue.progress;
-                            if let Err(e) = chain.record(Status::InvalidParams, None, why, progress)
-                            {
-                                self.error = Some(e);
-                            }
-                        }
-                    }
+    /// After chain `i` wrote rows: an error is kept, a complete chain committed.
+    fn settle(&mut self, i: usize, written: Result<(), SweepError>) {
+        match written {
+            Err(e) => self.error = Some(e),
+            Ok(()) => {
+                if self.chains[i].as_ref().is_some_and(ChainRun::complete) {
+                    self.commit(i);
                 }
             }
         }
     }
 
-    fn finished(&mut self, slot: usize, mut report: PointReport) {
-        if let Some(model) = self.models[slot].take() {
-            self.orbits.verify(&model, &mut report);
-        }
-        if let Some(chain) = self.chains[slot].as_mut() {
-            let why = report.note.clone();
-            let status = Status::of_regime(report.regime);
-            if let Err(e) = chain.record(status, Some(report), why, self.queue.progress) {
-                self.error = Some(e);
+    /// The next point of chain `i` that can start now, with its model; invalid points are
+    /// written as `invalid-params` rows on the way.
+    fn ready(&mut self, i: usize) -> Option<(usize, u64, BevelGear, Vec<f64>)> {
+        loop {
+            let chain = self.chains[i].as_mut()?;
+            let issued = chain.issue();
+            let progress = self.queue.progress;
+            let written = chain.flush(progress);
+            self.settle(i, written);
+            let (k, gen, (params, y0)) = issued?;
+            #[cfg(test)]
+            if PANIC_AT_OMEGA.load(Ordering::SeqCst)
+                == params.get("omega_h").unwrap_or(0.0).to_bits()
+            {
+                PANICS.fetch_add(1, Ordering::SeqCst);
+                panic!(
+                    "injected: a bug in the batch at omega_h = {:?}",
+                    params.get("omega_h")
+                );
+            }
+            // Only the bevel family batches (`Family::batches`, checked when the run chose
+            // this path).
+            match BevelFamily::params(params.as_ref()).and_then(BevelGear::new) {
+                Ok(gear) => return Some((k, gen, gear, y0)),
+                Err(e) => {
+                    let chain = self.chains[i].as_mut()?;
+                    chain.hand_over(k, gen, Handover::Final(None));
+                    let outcome = (Status::InvalidParams, None, Some(e.to_string()));
+                    let written = chain.finish(k, gen, outcome, None, self.queue.progress);
+                    self.settle(i, written);
+                }
             }
         }
+    }
+}
+
+impl PointSource for Feeder<'_, '_> {
+    fn next(&mut self, slot: usize) -> Offer {
+        loop {
+            // After an error or a cancel, no new points: the lanes drain, and unfinished
+            // chains are dropped (their temporaries removed) as on the scalar path.
+            if self.error.is_some() || self.queue.cancel.load(Ordering::Relaxed) {
+                return Offer::Never;
+            }
+            for i in 0..self.chains.len() {
+                if let Some((k, gen, gear, y0)) = self.ready(i) {
+                    #[cfg(test)]
+                    {
+                        let n = 1 + self.slots.iter().flatten().filter(|f| f.chain == i).count();
+                        MAX_IN_FLIGHT.fetch_max(n, Ordering::Relaxed);
+                    }
+                    self.slots[slot] = Some(InFlight {
+                        chain: i,
+                        k,
+                        gen,
+                        model: Built::Bevel(gear.clone()),
+                        handed: false,
+                    });
+                    return Offer::Point(Box::new(gear), y0);
+                }
+            }
+            if self.error.is_some() {
+                continue;
+            }
+            let active = self.active();
+            if active < self.queue.per_worker {
+                match self.queue.take() {
+                    Some(Ok(chain)) => {
+                        match self.chains.iter().position(Option::is_none) {
+                            Some(i) => self.chains[i] = Some(chain),
+                            None => self.chains.push(Some(chain)),
+                        }
+                        continue;
+                    }
+                    Some(Err(e)) => {
+                        self.error = Some(e);
+                        continue;
+                    }
+                    None => {}
+                }
+            }
+            // Every chain left has a point in flight, whose hand-over or report comes first.
+            return if self.active() > 0 {
+                Offer::Later
+            } else {
+                Offer::Never
+            };
+        }
+    }
+
+    fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
+        let Some(f) = self.slots[slot].as_mut() else {
+            return;
+        };
+        f.handed = true;
+        if let Some(chain) = self.chains[f.chain].as_mut() {
+            chain.hand_over(f.k, f.gen, Handover::Final(state));
+        }
+    }
+
+    fn finished(&mut self, slot: usize, mut report: PointReport) {
+        let Some(f) = self.slots[slot].take() else {
+            return;
+        };
+        self.orbits.verify(&f.model, &mut report);
+        let Some(chain) = self.chains[f.chain].as_mut() else {
+            return;
+        };
+        if !f.handed {
+            chain.hand_over(f.k, f.gen, Handover::Final(report.handover.as_deref()));
+        }
+        let why = report.note.clone();
+        let status = Status::of_regime(report.regime);
+        let outcome = (status, Some(report), why);
+        let written = chain.finish(f.k, f.gen, outcome, None, self.queue.progress);
+        self.settle(f.chain, written);
     }
 }
 
@@ -169,8 +262,8 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
     let plan = queue.plan;
     let mut feeder = Feeder {
         queue,
-        chains: (0..POINTS).map(|_| None).collect(),
-        models: (0..POINTS).map(|_| None).collect(),
+        chains: Vec::new(),
+        slots: (0..POINTS).map(|_| None).collect(),
         orbits: OrbitCheck::default(),
         error: None,
     };
@@ -184,11 +277,11 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
         return Ok(());
     }
     let mut solver = AnalyzerSolver::new(plan);
-    // The chains in flight first (each from its pending point), then the rest of the queue.
-    for slot in 0..POINTS {
-        let Some(chain) = feeder.chains[slot].take() else {
-            continue;
-        };
+    // The chains in flight first (each from its first unfinished point), then the rest of
+    // the queue.
+    for chain in std::mem::take(&mut feeder.chains).into_iter().flatten() {
+        let mut chain = chain;
+        chain.rewind();
         if !run_chain(chain, &mut solver, queue.cancel, queue.progress)? {
             return Ok(());
         }
@@ -205,12 +298,16 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
 
 #[cfg(test)]
 mod tests {
-    //! The recovery from a panic inside a batch, end to end: the rows must be those of a run
-    //! that never batched.
+    //! The batched path end to end: the rows must be those of a run that never batched, with
+    //! several points of a chain in flight and after a panic inside a batch.
     use super::*;
     use crate::execute::{run_plan, Lanes, RunOptions};
     use std::fs;
     use std::path::PathBuf;
+    use std::sync::Mutex;
+
+    /// The test hooks are global: the tests that read or set them run one at a time.
+    static HOOKS: Mutex<()> = Mutex::new(());
 
     /// Quick budgets, Lyapunov exponents on (the batch's 28-component path).
     const SETTINGS: &str = r#"
@@ -242,6 +339,7 @@ mod tests {
     /// grids and on no other test's.
     #[test]
     fn a_panic_in_the_batch_loses_nothing_and_changes_no_byte() {
+        let _hooks = HOOKS.lock().unwrap_or_else(|p| p.into_inner());
         let omega = 1.8125_f64;
         let independent =
             format!("[[axis]]\nname = \"omega_h\"\nlinspace = [1.5, 2.46875, 32]\n{SETTINGS}");
@@ -284,5 +382,49 @@ mod tests {
             }
             let _ = (fs::remove_dir_all(&a), fs::remove_dir_all(&b));
         }
+    }
+
+    /// A 1-D continuation (two chains, fewer than a worker's slots): each chain's next point
+    /// starts in the batch as soon as its predecessor hands over, so a chain has several points
+    /// in flight (its front in a transient or record, those before it in their Lyapunov runs),
+    /// and the files are those of the point-by-point run, byte for byte, on 1 and 2 threads.
+    #[test]
+    fn a_chain_has_several_points_in_flight_and_the_same_rows() {
+        let _hooks = HOOKS.lock().unwrap_or_else(|p| p.into_inner());
+        let text = format!(
+            "[[axis]]\nname = \"omega_h\"\nlinspace = [1.55, 2.45, 19]\n\
+             [run]\nmode = \"continuation\"\ndirections = \"both\"\n{SETTINGS}"
+        );
+        let plan = Plan::from_text(&text, "test.toml", "test").expect("valid test spec");
+        let run = |name: &str, lanes, threads| {
+            let out = tmp(name);
+            let opts = RunOptions {
+                out: Some(out.clone()),
+                threads: Some(threads),
+                lanes,
+                ..Default::default()
+            };
+            let s = run_plan(&plan, &opts).expect("run");
+            assert_eq!(s.batched, lanes == Lanes::On, "{name}");
+            assert_eq!(s.chains_computed, 2, "{name}");
+            out
+        };
+        let reference = run("flight-off", Lanes::Off, 2);
+        for threads in [1, 2] {
+            MAX_IN_FLIGHT.store(0, Ordering::SeqCst);
+            let out = run(&format!("flight-on-{threads}"), Lanes::On, threads);
+            let most = MAX_IN_FLIGHT.load(Ordering::SeqCst);
+            println!("{threads} thread(s): at most {most} points of a chain in flight");
+            assert!(
+                most >= 2,
+                "{threads} threads: at most {most} points of a chain in flight"
+            );
+            for f in ["regimes.parquet", "poincare.parquet"] {
+                let (x, y) = (fs::read(reference.join(f)), fs::read(out.join(f)));
+                assert_eq!(x.expect("written"), y.expect("written"), "{threads}: {f}");
+            }
+            let _ = fs::remove_dir_all(&out);
+        }
+        let _ = fs::remove_dir_all(&reference);
     }
 }

@@ -1486,6 +1486,12 @@ impl Plan {
         self.physical.as_ref().map(Physical::scale)
     }
 
+    /// Whether each point of a chain starts from its predecessor's final state (the
+    /// continuation, orbits and basins modes), not from the initial state.
+    pub fn continues(&self) -> bool {
+        matches!(self.mode, Mode::Continuation | Mode::Orbits | Mode::Basins)
+    }
+
     /// Number of chains.
     pub fn n_chains(&self) -> usize {
         match self.mode {
