@@ -170,7 +170,14 @@ fn point_figure(
 }
 
 pub fn run(a: &PointArgs) -> Result<ExitCode> {
-    if a.family != BEVEL {
+    let physical_family = match (&a.physical, a.rpm) {
+        (Some(spec), Some(rpm)) => {
+            let (family, _, _) = gearsweep_sweep::plan::physical_family_point(spec, rpm)?;
+            Some(family.name().to_string())
+        }
+        _ => None,
+    };
+    if a.family != BEVEL || physical_family.is_some_and(|f| f != BEVEL) {
         return run_family(a);
     }
     let params = match (&a.physical, a.rpm) {
@@ -491,17 +498,7 @@ pub fn family_params(
     let family = family(name)?;
     let preset = preset.unwrap_or(family.default_preset()).to_string();
     let mut params = family.preset(&preset)?;
-    for s in sets {
-        let (n, value) = s.split_once('=').ok_or_else(|| {
-            anyhow!(
-                "--set `{s}`: expected NAME=VALUE; valid names: {}",
-                params.names().join(", ")
-            )
-        })?;
-        params
-            .set(n.trim(), value.trim())
-            .with_context(|| format!("--set {s}"))?;
-    }
+    apply_family_sets(params.as_mut(), sets)?;
     if let Some(w) = omega {
         let f = family
             .frequency()
@@ -513,13 +510,48 @@ pub fn family_params(
     Ok((family, preset, params))
 }
 
+/// `--set NAME=VALUE` overrides on a family's parameters.
+fn apply_family_sets(params: &mut dyn Params, sets: &[String]) -> Result<()> {
+    for s in sets {
+        let (n, value) = s.split_once('=').ok_or_else(|| {
+            anyhow!(
+                "--set `{s}`: expected NAME=VALUE; valid names: {}",
+                params.names().join(", ")
+            )
+        })?;
+        params
+            .set(n.trim(), value.trim())
+            .with_context(|| format!("--set {s}"))?;
+    }
+    Ok(())
+}
+
 /// `point` for a family other than the bevel pair: the same analysis and orbit check, a
 /// summary in the family's own state names.
 fn run_family(a: &PointArgs) -> Result<ExitCode> {
-    if a.physical.is_some() {
-        bail!("--physical converts the {BEVEL} family's gear pair; --family {} takes dimensionless parameters with --set", a.family);
-    }
-    let (family, preset, params) = family_params(&a.family, a.preset.as_deref(), &a.set, a.omega)?;
+    let (family, preset, params) = match (&a.physical, a.rpm) {
+        (Some(spec), Some(rpm)) => {
+            let (family, mut params, derived) =
+                gearsweep_sweep::plan::physical_family_point(spec, rpm)?;
+            if a.family != BEVEL && a.family != family.name() {
+                bail!(
+                    "--family {}: {} is a spec of family {}",
+                    a.family,
+                    spec.display(),
+                    family.name()
+                );
+            }
+            eprintln!("{derived}");
+            eprintln!(
+                "{rpm} rpm: omega_h = {:.6}, mesh frequency {:.2} Hz",
+                params.get("omega_h").unwrap_or(f64::NAN),
+                derived.scale.mesh_hz_from_rpm(rpm)
+            );
+            apply_family_sets(params.as_mut(), &a.set)?;
+            (family, "physical".to_string(), params)
+        }
+        _ => family_params(&a.family, a.preset.as_deref(), &a.set, a.omega)?,
+    };
     let preset = preset.as_str();
     let built = family
         .build(params.as_ref())
@@ -583,7 +615,11 @@ fn run_family(a: &PointArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(ExitCode::SUCCESS);
     }
-    println!("family:     {} (preset {preset})", family.name());
+    if preset == "physical" {
+        println!("family:     {} (from a [physical] table)", family.name());
+    } else {
+        println!("family:     {} (preset {preset})", family.name());
+    }
     print_label(&report, period);
     print_contact(&report);
     let n = report.poincare.len() / dim.max(1);

@@ -691,3 +691,44 @@ fn point_plot_of_another_family_names_its_states() {
         .starts_with(b"\x89PNG\r\n\x1a\n"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `point --physical SPEC --rpm N` takes the spec's family: the spur pair's `[physical]`
+/// table converted at that speed (ω_h proportional to the speed), `--set` applied after the
+/// conversion, and a `--family` other than the spec's a clear error.
+#[test]
+fn point_physical_takes_the_spec_family() {
+    let spec = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/spur-rpm.toml");
+    let json = |rpm: &str, extra: &[&str]| {
+        let args = [
+            &["point", "--physical", spec, "--rpm", rpm, "--json"][..],
+            extra,
+        ]
+        .concat();
+        let (code, out, err) = gearsweep(&args);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()
+    };
+    let a = json("30000", &[]);
+    assert_eq!(a["family"], "spur-1dof");
+    assert_eq!(a["state_names"], serde_json::json!(["x", "v"]));
+    let w = a["parameters"]["omega_h"].as_f64().unwrap();
+    let b = json("60000", &["--set", "zeta=0.1"]);
+    let w2 = b["parameters"]["omega_h"].as_f64().unwrap();
+    assert!((w2 / w - 2.0).abs() < 1e-12, "{w} and {w2}");
+    assert_eq!(b["parameters"]["zeta"].as_f64(), Some(0.1));
+    assert_ne!(a["parameters"]["zeta"].as_f64(), Some(0.1));
+    let (code, _, err) = gearsweep(&[
+        "point",
+        "--physical",
+        spec,
+        "--rpm",
+        "30000",
+        "--family",
+        "duffing",
+    ]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("--family duffing") && err.contains("spur-1dof"),
+        "{err}"
+    );
+}

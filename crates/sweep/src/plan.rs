@@ -1721,13 +1721,7 @@ fn derived_from(name: &str) -> String {
 /// pinion speed `rpm`, which sets `omega_h` (and wins over a `physical.n_1`). The returned
 /// [`Derived`] lists `omega_h` among its values. For `gearsweep point --physical FILE --rpm N`.
 pub fn physical_point(path: &Path, rpm: f64) -> Result<(BevelParams, Derived), SpecError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
-        file: file.clone(),
-        line: None,
-        field: "(file)".into(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let (text, file) = read_spec(path)?;
     physical_point_text(&text, &file, rpm)
 }
 
@@ -1737,12 +1731,45 @@ pub fn physical_point_text(
     source: &str,
     rpm: f64,
 ) -> Result<(BevelParams, Derived), SpecError> {
+    let (_, params, derived) = physical_family_point_text(text, source, rpm)?;
     let cx = Ctx { file: source, text };
-    let raw: SpecFile = spec::parse(text).map_err(|e| cx.toml(&e))?;
-    let (family, _, params, physical) = Plan::model(&cx, &raw, &Families::builtin())?;
-    let mut params = BevelFamily::params(params.as_ref())
+    let params = BevelFamily::params(params.as_ref())
         .map_err(|e| cx.err(None, "model.family", e.to_string()))?
         .clone();
+    Ok((params, derived))
+}
+
+/// [`physical_point`] for a spec of any family with a `[physical]` table (the bevel pair,
+/// `spur-1dof`): its family and the parameters at pinion speed `rpm`, which sets the family's
+/// `omega_h`. For `gearsweep point --physical FILE --rpm N`.
+pub fn physical_family_point(
+    path: &Path,
+    rpm: f64,
+) -> Result<(FamilyRef, Box<dyn Params>, Derived), SpecError> {
+    let (text, file) = read_spec(path)?;
+    physical_family_point_text(&text, &file, rpm)
+}
+
+fn read_spec(path: &Path) -> Result<(String, String), SpecError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+        file: file.clone(),
+        line: None,
+        field: "(file)".into(),
+        message: format!("cannot read: {e}"),
+    })?;
+    Ok((text, file))
+}
+
+/// [`physical_family_point`] of a spec text; `source` names it in errors.
+pub fn physical_family_point_text(
+    text: &str,
+    source: &str,
+    rpm: f64,
+) -> Result<(FamilyRef, Box<dyn Params>, Derived), SpecError> {
+    let cx = Ctx { file: source, text };
+    let raw: SpecFile = spec::parse(text).map_err(|e| cx.toml(&e))?;
+    let (family, _, mut params, physical) = Plan::model(&cx, &raw, &Families::builtin())?;
     let Some(Physical { mut derived, .. }) = physical else {
         return Err(cx.err(
             None,
@@ -1760,7 +1787,7 @@ pub fn physical_point_text(
     let w = derived.scale.omega_h_from_rpm(rpm);
     params
         .set_f64("omega_h", w)
-        .and_then(|_| family.build(&params).map(|_| ()))
+        .and_then(|_| family.build(params.as_ref()).map(|_| ()))
         .map_err(|e| {
             cx.err(
                 None,
@@ -1772,7 +1799,7 @@ pub fn physical_point_text(
         Some(slot) => slot.1 = w,
         None => derived.values.insert(0, ("omega_h", w)),
     }
-    Ok((params, derived))
+    Ok((family, params, derived))
 }
 
 /// FNV-1a, 64 bit: a stable hash (std's hasher may change between Rust versions).
