@@ -41,6 +41,13 @@ pub enum Command {
     Merge {
         /// The run folder (holding `regimes/part-*.parquet` and `poincare/part-*.parquet`).
         dir: PathBuf,
+        /// Worker threads for the stage after the sweep (`mode = "orbits"` or `"basins"`,
+        /// which the shards leave to the merge); default: all cores.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress lines.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Speed ranges to avoid in a finished run: not period-1, or teeth separating. Writes
     /// `zones.csv` and `zones.parquet` into the run folder.
@@ -297,7 +304,11 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Run(a) => crate::sweep::run(&a),
         Command::Validate { spec } => crate::sweep::validate(&spec),
-        Command::Merge { dir } => crate::sweep::merge(&dir),
+        Command::Merge {
+            dir,
+            threads,
+            quiet,
+        } => crate::sweep::merge(&dir, threads, quiet),
         Command::Zones { dir } => crate::sweep::zones(&dir),
         Command::Check { spec, threads } => crate::sweep::check(&spec, threads),
         Command::Point(a) => crate::point::run(&a),

@@ -59,9 +59,17 @@ pub fn validate(spec: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn merge(dir: &Path) -> Result<ExitCode> {
-    let summary =
-        gearsweep_sweep::merge(dir).with_context(|| format!("merging {}", dir.display()))?;
+pub fn merge(dir: &Path, threads: Option<usize>, quiet: bool) -> Result<ExitCode> {
+    if threads == Some(0) {
+        anyhow::bail!("--threads 0: must be at least 1");
+    }
+    let opts = RunOptions {
+        threads,
+        progress: !quiet,
+        ..RunOptions::default()
+    };
+    let summary = gearsweep_sweep::merge_with(dir, &opts)
+        .with_context(|| format!("merging {}", dir.display()))?;
     println!("{summary}");
     Ok(ExitCode::SUCCESS)
 }

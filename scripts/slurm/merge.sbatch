@@ -15,4 +15,5 @@ set -euo pipefail
   exit 2
 }
 echo "merge: job ${SLURM_JOB_ID:-?} on $(hostname -s): merging $1, $(date -Is)" >&2
-exec "${GEARSWEEP_BIN:-gearsweep}" merge "$1"
+# (The orbits and basins stages, if the spec has one, run here on the job's cores.)
+exec "${GEARSWEEP_BIN:-gearsweep}" merge "$1" --threads "${SLURM_CPUS_PER_TASK:-1}"

@@ -560,25 +560,39 @@ where
     s.points_resumed = points_resumed;
     s.files = files;
     if opts.shard.is_none() {
-        if plan.orbits.is_some() {
-            progress_note(opts, "following the periodic orbits (mode = \"orbits\")");
-            let o = crate::orbits::run(plan, &out, &meta, opts.progress)?;
-            s.files.extend(o.files.iter().cloned());
-            s.orbits = Some(o);
-        }
-        if let Some(bp) = &plan.basins {
-            progress_note(
-                opts,
-                "surveying the attractors of every point (mode = \"basins\")",
-            );
-            let b = crate::attractors::run(plan, bp, &out, &meta, opts)?;
-            s.files.extend(b.files.iter().cloned());
-            s.basins = Some(b);
-        }
+        after_sweep(plan, &out, &meta, opts, &mut s)?;
         s.files.extend(crate::pictures::write_all_or_warn(&out));
     }
     s.elapsed = started.elapsed();
     Ok(s)
+}
+
+/// The stages that read the whole sweep (`mode = "orbits"`: branches from its periodic
+/// attractors; `mode = "basins"`: the attractors of every point), after an unsharded run or
+/// after the merge of a sharded one; their files and summaries go into `s`.
+fn after_sweep(
+    plan: &Plan,
+    out: &Path,
+    meta: &[(String, String)],
+    opts: &RunOptions,
+    s: &mut RunSummary,
+) -> Result<(), SweepError> {
+    if plan.orbits.is_some() {
+        progress_note(opts, "following the periodic orbits (mode = \"orbits\")");
+        let o = crate::orbits::run(plan, out, meta, opts.progress)?;
+        s.files.extend(o.files.iter().cloned());
+        s.orbits = Some(o);
+    }
+    if let Some(bp) = &plan.basins {
+        progress_note(
+            opts,
+            "surveying the attractors of every point (mode = \"basins\")",
+        );
+        let b = crate::attractors::run(plan, bp, out, meta, opts)?;
+        s.files.extend(b.files.iter().cloned());
+        s.basins = Some(b);
+    }
+    Ok(())
 }
 
 /// Whether a run takes the batched analysis ([`gearsweep_solver::batch`]) for `chains` chains
@@ -639,6 +653,13 @@ const MERGE_BATCH_ROWS: usize = 8192;
 /// every `k` in `1..=n` is present, and that their chain ranges tile `0..n_chains` in order;
 /// a missing shard is reported by number ([`SweepError::MissingShards`]).
 pub fn merge(dir: &Path) -> Result<RunSummary, SweepError> {
+    merge_with(dir, &RunOptions::default())
+}
+
+/// [`merge`], then the stages a sharded run leaves to the merge (`mode = "orbits"` and
+/// `"basins"`: they read the whole sweep), run with `opts`' threads, lanes and progress, from
+/// the spec the shards carry in their metadata (`gearsweep.spec`, builtin families).
+pub fn merge_with(dir: &Path, opts: &RunOptions) -> Result<RunSummary, SweepError> {
     let started = Instant::now();
     let bad = |message: String| SweepError::BadShards {
         dir: dir.to_path_buf(),
@@ -792,6 +813,32 @@ pub fn merge(dir: &Path) -> Result<RunSummary, SweepError> {
     let mut s = summary.finish();
     s.poincare_rows = poincare_rows;
     s.files = files;
+    let spec = meta.iter().find(|(k, _)| k == "gearsweep.spec");
+    if let Some((_, text)) = spec {
+        let name = Path::new(&s.spec)
+            .file_stem()
+            .and_then(|n| n.to_str())
+            .unwrap_or("spec")
+            .to_string();
+        // (A spec whose family the builtin set lacks, a library user's own, cannot be read
+        // back here: its run has no stage after the sweep to do unless it is one of these.)
+        match Plan::from_text(text, &s.spec, &name) {
+            Ok(plan) if plan.orbits.is_some() || plan.basins.is_some() => {
+                if plan.fingerprint() != fingerprint {
+                    return Err(bad(format!(
+                        "the spec in the shards' metadata gives fingerprint {} against their {fingerprint} (shards of another gearsweep version?): its orbits or basins stage needs the spec run unsharded",
+                        plan.fingerprint()
+                    )));
+                }
+                let opts = RunOptions {
+                    shard: None,
+                    ..opts.clone()
+                };
+                after_sweep(&plan, dir, &meta, &opts, &mut s)?;
+            }
+            _ => {}
+        }
+    }
     s.files.extend(crate::pictures::write_all_or_warn(dir));
     s.elapsed = started.elapsed();
     Ok(s)

@@ -97,7 +97,7 @@ pub mod summary;
 
 pub use checkpoint::CheckpointEvery;
 pub use error::{SpecError, SweepError};
-pub use execute::{interrupt_flag, merge, run, run_plan, Lanes, RunOptions};
+pub use execute::{interrupt_flag, merge, merge_with, run, run_plan, Lanes, RunOptions};
 pub use plan::{validate, Plan, SpecSource, DEFAULT_SPEC};
 pub use summary::RunSummary;
 

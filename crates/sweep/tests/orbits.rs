@@ -253,3 +253,66 @@ fn given_starts_seed_the_branches() {
         .any(|b| b.0 == "period-doubling" && (b.1 - 0.2655818).abs() < 1e-6));
     let _ = fs::remove_dir_all(&out);
 }
+
+/// A sharded `mode = "orbits"` run computes the sweep in its shards and leaves the orbit stage
+/// (which reads the whole sweep) to `merge`, which runs it from the spec in the shards'
+/// metadata: the merged folder has the same branches and bifurcations as an unsharded run, row
+/// for row.
+#[test]
+fn merging_a_sharded_orbits_run_follows_the_orbits() {
+    let (whole, sharded) = (tmp("whole"), tmp("sharded"));
+    let s = run(DUFFING, &whole, 2);
+    assert!(s.orbits.is_some());
+    let plan = Plan::from_text(DUFFING, "orbits.toml", "orbits").unwrap();
+    for k in 1..=2 {
+        let opts = RunOptions {
+            out: Some(sharded.clone()),
+            threads: Some(1),
+            shard: Some((k, 2)),
+            ..RunOptions::default()
+        };
+        let s = run_plan(&plan, &opts).unwrap();
+        assert!(s.orbits.is_none(), "a shard does only the sweep");
+        assert!(!sharded.join("orbits.parquet").exists());
+    }
+    let opts = RunOptions {
+        threads: Some(2),
+        ..RunOptions::default()
+    };
+    let m = gearsweep_sweep::merge_with(&sharded, &opts).unwrap();
+    let o = m.orbits.as_ref().expect("the merge ran the orbit stage");
+    assert_eq!(o.skipped, s.orbits.as_ref().unwrap().skipped);
+    for f in [
+        "regimes.parquet",
+        "poincare.parquet",
+        "orbits.parquet",
+        "bifurcations.parquet",
+    ] {
+        let a = OpenedFile::open(&whole.join(f))
+            .unwrap()
+            .read_all()
+            .unwrap();
+        let b = OpenedFile::open(&sharded.join(f))
+            .unwrap()
+            .read_all()
+            .unwrap();
+        assert!(a.num_rows() > 0, "{f}");
+        // (The merged files' metadata also names the shards.)
+        assert_eq!(a.schema().fields(), b.schema().fields(), "{f}");
+        assert_eq!(a.columns(), b.columns(), "{f}");
+    }
+    // Without the stage's options the merge still runs it (all cores, quiet).
+    let again = tmp("again");
+    for k in 1..=2 {
+        let opts = RunOptions {
+            out: Some(again.clone()),
+            shard: Some((k, 2)),
+            ..RunOptions::default()
+        };
+        run_plan(&plan, &opts).unwrap();
+    }
+    assert!(gearsweep_sweep::merge(&again).unwrap().orbits.is_some());
+    for d in [whole, sharded, again] {
+        let _ = fs::remove_dir_all(d);
+    }
+}
