@@ -2,7 +2,7 @@
 //! bifurcations checked by plain shooting on either side of them.
 
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
-use gearsweep_solver::continuation::{Branch, Continuation, ContinuationSettings, Kind};
+use gearsweep_solver::continuation::{Branch, Continuation, ContinuationSettings, End, Kind};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::family::{builtin, Built, Family};
 use gearsweep_solver::model::Model;
@@ -478,4 +478,129 @@ fn paper_neimark_sacker_is_bracketed_by_shooting() {
         "|μ| = {mb} and {ma} around {}",
         ns.parameter
     );
+}
+
+/// A scalar ODE `x' = f(x, λ)` declared forced with period 2π: its period-1 orbits are its
+/// equilibria, each with the one multiplier exp(2π ∂f/∂x), so every answer is closed-form.
+struct Scalar {
+    lambda: f64,
+    f: fn(f64, f64) -> (f64, f64),
+}
+
+impl Model for Scalar {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
+        d[0] = (self.f)(y[0], self.lambda).0;
+    }
+    fn jacobian(&self, _t: f64, y: &[f64], jac: &mut [f64]) -> bool {
+        jac[0] = (self.f)(y[0], self.lambda).1;
+        true
+    }
+    fn forcing_period(&self) -> Option<f64> {
+        Some(2.0 * std::f64::consts::PI)
+    }
+}
+
+fn scalar(f: fn(f64, f64) -> (f64, f64)) -> impl FnMut(f64) -> Result<Built, String> {
+    move |lambda| Ok(Built::Dyn(Box::new(Scalar { lambda, f })))
+}
+
+/// An isola: `x' = x² + λ² − 1` has the equilibria x = ±√(1 − λ²), the circle x² + λ² = 1, with
+/// folds at λ = ±1 (x = 0), stable below (μ = e^{4πx} < 1) and unstable above. Followed from
+/// (0, −1), the branch goes round the circle through both folds and ends `closed` on its start,
+/// walked one way only: every point on the circle, its multiplier the closed form, both folds
+/// located at ±1, and about one circumference (2π) of arclength.
+#[test]
+fn an_isola_is_walked_round_once_and_ends_closed() {
+    let mut build = scalar(|x, l| (x * x + l * l - 1.0, 2.0 * x));
+    let m = build(0.0).unwrap();
+    // (Room for small steps: the walk takes about 1,800 points.)
+    let settings = ContinuationSettings {
+        max_points: 20_000,
+        ..ContinuationSettings::default()
+    };
+    let mut c = continuation(&m, &settings);
+    let branches = c.follow(&mut build, (-2.0, 2.0), 0.0, &[-1.0], 1).unwrap();
+    print(&branches);
+    assert_eq!(branches.len(), 1);
+    let b = &branches[0];
+    assert_eq!(b.ends, (End::Closed, End::Closed));
+    let two_pi = 2.0 * std::f64::consts::PI;
+    for p in &b.points {
+        let (x, l) = (p.points[0], p.parameter);
+        assert!(
+            (x * x + l * l - 1.0).abs() < 1e-9,
+            "({l}, {x}) off the circle"
+        );
+        let mu = p.multipliers[0];
+        assert!(
+            ((mu.0 - (two_pi * 2.0 * x).exp()) / mu.0).abs() < 1e-6,
+            "{mu:?} at x = {x}"
+        );
+    }
+    assert!(
+        b.points.iter().any(|p| p.points[0] > 0.9),
+        "the unstable half is walked"
+    );
+    let folds: Vec<f64> = b
+        .bifurcations
+        .iter()
+        .filter(|f| f.kind == Kind::Fold)
+        .map(|f| f.parameter)
+        .collect();
+    assert_eq!(folds.len(), 2, "{folds:?}");
+    assert!(folds.iter().any(|l| (l - 1.0).abs() < 1e-8), "{folds:?}");
+    assert!(folds.iter().any(|l| (l + 1.0).abs() < 1e-8), "{folds:?}");
+    let s = b
+        .points
+        .iter()
+        .map(|p| p.arclength.abs())
+        .fold(0.0, f64::max);
+    let step = ContinuationSettings::default().max_step;
+    assert!((s - two_pi).abs() < 2.0 * step, "arclength {s}");
+}
+
+/// A transcritical crossing: `x' = x(λ − x)` has the equilibria x = 0 (multiplier e^{2πλ}) and
+/// x = λ (e^{−2πλ}), which cross at λ = 0. The branch x = 0 followed from λ = −0.5 has its
+/// multiplier pass +1 at λ = 0 without a fold: a branch point, located at 0.
+#[test]
+fn a_transcritical_crossing_is_a_branch_point_at_zero() {
+    let mut build = scalar(|x, l| (x * (l - x), l - 2.0 * x));
+    let m = build(-0.5).unwrap();
+    let mut c = continuation(&m, &ContinuationSettings::default());
+    let branches = c.follow(&mut build, (-0.5, 0.5), -0.5, &[0.0], 1).unwrap();
+    print(&branches);
+    let b = &branches[0];
+    assert!(b.bifurcations.iter().all(|f| f.kind != Kind::Fold));
+    let bp: Vec<&gearsweep_solver::continuation::Bifurcation> = b
+        .bifurcations
+        .iter()
+        .filter(|f| f.kind == Kind::BranchPoint)
+        .collect();
+    assert_eq!(
+        bp.len(),
+        1,
+        "{:?}",
+        b.bifurcations
+            .iter()
+            .map(|f| f.kind.name())
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        bp[0].parameter.abs() < 1e-8,
+        "branch point at {}",
+        bp[0].parameter
+    );
+    let mu = bp[0].critical[0];
+    assert!((mu.0 - 1.0).abs() < 1e-6 && mu.1 == 0.0, "{mu:?}");
+    for p in &b.points {
+        assert!(
+            p.points[0].abs() < 1e-9,
+            "x = {} at λ = {}",
+            p.points[0],
+            p.parameter
+        );
+    }
 }
