@@ -275,8 +275,10 @@ fn covered(
 
 /// Seeds from the confirmed periodic runs of the sweep's chains, longest first.
 fn seeds_from_sweep(out: &Path, axis: &str, dim: usize) -> Result<Vec<Seed>, SweepError> {
+    // One row per point: read whole. The Poincaré points (a record's worth per point) are
+    // streamed, keeping the last of each point.
     let regimes = OpenedFile::open(&out.join("regimes.parquet"))?.read_all()?;
-    let poincare = OpenedFile::open(&out.join("poincare.parquet"))?.read_all()?;
+    let mut poincare_file = OpenedFile::open(&out.join("poincare.parquet"))?;
     let missing = |name: &str| SweepError::Option(format!("regimes.parquet has no column {name}"));
     let point = column::<UInt32Array>(&regimes, "point").ok_or_else(|| missing("point"))?;
     let value = column::<Float64Array>(&regimes, axis).ok_or_else(|| missing(axis))?;
@@ -289,7 +291,7 @@ fn seeds_from_sweep(out: &Path, axis: &str, dim: usize) -> Result<Vec<Seed>, Swe
 
     // The last Poincaré point of each (point, branch).
     let mut last: HashMap<(u32, String), (u32, Vec<f64>)> = HashMap::new();
-    {
+    while let Some(poincare) = poincare_file.next_batch()? {
         let p_point = column::<UInt32Array>(&poincare, "point").ok_or_else(|| missing("point"))?;
         let p_branch =
             column::<StringArray>(&poincare, "branch").ok_or_else(|| missing("branch"))?;
