@@ -18,7 +18,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 /// The two-well Duffing oscillator over γ ∈ [0.18, 0.30] (Jordan & Smith's cascade).
-const DUFFING: &str = r#"
+pub(crate) const DUFFING: &str = r#"
 [model]
 family = "duffing"
 preset = "two-well"

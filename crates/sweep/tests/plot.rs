@@ -907,45 +907,8 @@ fn html_report_renders_in_headless_chromium() {
     let report = sample_report(&dir);
     let html_path = dir.join("report.html");
     write_html(&report, &html_path).expect("write html");
-    let shot = dir.join("report_screenshot.png");
-    let _ = std::fs::remove_file(&shot);
-    let profile = dir.join(format!("chromium-profile-{}", std::process::id()));
-    let mut child = std::process::Command::new(&chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--hide-scrollbars",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("--screenshot={}", shot.display()))
-        .arg("--window-size=1200,4000")
-        .arg(format!("file://{}", html_path.display()))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .expect("start chromium");
     let t0 = Instant::now();
-    loop {
-        if child.try_wait().expect("wait").is_some() {
-            break;
-        }
-        if t0.elapsed().as_secs() > 90 {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("chromium did not finish within 90 s");
-        }
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    let _ = std::fs::remove_dir_all(&profile);
-    let bytes = std::fs::read(&shot).expect("chromium wrote no screenshot");
-    let img = png_decode::decode(&bytes).expect("decode the screenshot");
-    assert_eq!((img.width, img.height), (1200, 4000));
+    let (bytes, img) = screenshot(&chromium, &html_path, &dir.join("report_screenshot.png"));
     let pixels = img.width as usize * img.height as usize;
     let non_white = (0..pixels)
         .filter(|i| img.rgb[3 * i..3 * i + 3] != WHITE)
@@ -986,6 +949,132 @@ fn html_report_renders_in_headless_chromium() {
         fractions_px > 5000 && basins_px > 5000,
         "the basin pictures are not displayed"
     );
+}
+
+/// A headless-Chromium screenshot (1200 × 4000) of the page `html` into `shot`: its PNG bytes
+/// and the decoded image.
+fn screenshot(chromium: &Path, html: &Path, shot: &Path) -> (Vec<u8>, png_decode::Image) {
+    let _ = std::fs::remove_file(shot);
+    let dir = shot.parent().expect("a folder");
+    let profile = dir.join(format!(
+        "chromium-profile-{}-{}",
+        std::process::id(),
+        shot.file_stem().and_then(|s| s.to_str()).unwrap_or("shot")
+    ));
+    let mut child = std::process::Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--hide-scrollbars",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg("--window-size=1200,4000")
+        .arg(format!("file://{}", html.display()))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start chromium");
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().expect("wait").is_some() {
+            break;
+        }
+        if t0.elapsed().as_secs() > 90 {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("chromium did not finish within 90 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let _ = std::fs::remove_dir_all(&profile);
+    let bytes = std::fs::read(shot).expect("chromium wrote no screenshot");
+    let img = png_decode::decode(&bytes).expect("decode the screenshot");
+    assert_eq!((img.width, img.height), (1200, 4000));
+    (bytes, img)
+}
+
+/// Pixels of `img` within 3 of `rgb` in every channel.
+fn count_rgb(img: &png_decode::Image, rgb: [u8; 3]) -> usize {
+    img.rgb
+        .chunks_exact(3)
+        .filter(|p| close([p[0], p[1], p[2]], rgb, 3))
+        .count()
+}
+
+/// An orbits run's report in a browser (the two-well Duffing cascade, `mode = "orbits"`): the
+/// page lists every located bifurcation of bifurcations.parquet, one line each, and its
+/// embedded diagram shows the continued branches (their near-black lines) and the period
+/// doublings' blue squares, which no regime colour is near.
+#[test]
+fn orbits_report_shows_its_bifurcations_in_headless_chromium() {
+    use gearsweep_sweep::execute::{run_plan, RunOptions};
+    use gearsweep_sweep::output::{column, OpenedFile};
+    let dir = out_dir().join("orbits-report");
+    let _ = std::fs::remove_dir_all(&dir);
+    let plan =
+        gearsweep_sweep::plan::Plan::from_text(crate::orbits::DUFFING, "orbits.toml", "orbits")
+            .expect("valid spec");
+    let opts = RunOptions {
+        out: Some(dir.clone()),
+        threads: Some(2),
+        ..RunOptions::default()
+    };
+    run_plan(&plan, &opts).expect("run");
+    let b = OpenedFile::open(&dir.join("bifurcations.parquet"))
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let kinds = column::<gearsweep_sweep::arrow::array::StringArray>(&b, "type").unwrap();
+    let doublings = (0..b.num_rows())
+        .filter(|&i| kinds.value(i) == "period-doubling")
+        .count();
+    assert!(doublings >= 2, "{doublings} doublings");
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(
+        html.contains(&format!("with {} located bifurcations", b.num_rows())),
+        "the report counts the bifurcations"
+    );
+    // One note per row: "KIND at gamma = VALUE (± ERROR), period P, branch B…".
+    let notes: Vec<&str> = html
+        .split("<p class=\"note\">")
+        .skip(1)
+        .filter_map(|n| n.split("</p>").next())
+        .collect();
+    let gamma = column::<gearsweep_sweep::arrow::array::Float64Array>(&b, "gamma").unwrap();
+    for i in 0..b.num_rows() {
+        let line = format!("{} at gamma = {:.10}", kinds.value(i), gamma.value(i));
+        assert!(
+            notes.iter().any(|n| n.starts_with(&line)),
+            "no report line {line:?} among {notes:?}"
+        );
+    }
+    let Some(chromium) = find_chromium() else {
+        eprintln!("SKIPPED: chromium not found on PATH (apt-get install -y chromium)");
+        return;
+    };
+    let (_, img) = screenshot(
+        &chromium,
+        &dir.join("report.html"),
+        &dir.join("screenshot.png"),
+    );
+    let doubling_blue = count_rgb(&img, [31, 119, 180]);
+    let branch_ink = count_rgb(&img, [20, 20, 20]);
+    eprintln!("doubling marks {doubling_blue} px, branch lines {branch_ink} px");
+    assert!(
+        doubling_blue > 20 * doublings,
+        "the doubling marks are not displayed"
+    );
+    assert!(branch_ink > 500, "the branches are not displayed");
+    for class in RegimeClass::ALL {
+        assert!(!close(class.rgb(), [31, 119, 180], 6), "{class:?}");
+    }
 }
 
 /// A minimal PNG reader (8-bit RGB/RGBA, not interlaced) for the browser's screenshot, so
