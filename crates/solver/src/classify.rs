@@ -489,9 +489,10 @@ impl Analyzer {
             if !post.may_retry(&report, used, periodic_only) {
                 report.handover = report.usable_final_state();
                 handover(Handover::Final(report.handover.as_deref()));
-            } else if !periodic_only {
-                // Most such points are not retried (chaos, tori): the next point may start
-                // from here already, at the risk of being redone.
+            } else {
+                // (`may_retry` holds only before the retry.) Most such points are not
+                // retried (chaos, tori): the next point may start from here already, at the
+                // risk of being redone.
                 handover(Handover::Provisional(&report.final_state));
             }
 
