@@ -7,7 +7,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::{AnyStepper, Method, Settings, Stepper};
 use gearsweep_solver::model::bevel::{BevelGear, DIM, STATE_NAMES, VN, XN};
-use gearsweep_solver::model::family::{Built, Params, BEVEL};
+use gearsweep_solver::model::family::{BevelFamily, Built, Params, BEVEL};
 use gearsweep_solver::model::params::{Backlash, BevelParams, NAMES};
 use gearsweep_solver::model::{has_jacobian, Model};
 use gearsweep_solver::orbit::{
@@ -16,6 +16,7 @@ use gearsweep_solver::orbit::{
 use gearsweep_solver::report::PointReport;
 use gearsweep_solver::section::{Strobe, TimeSeries};
 use gearsweep_solver::spectrum::Spectrum;
+use gearsweep_sweep::families::FamilyRef;
 use serde_json::{json, Value};
 
 use crate::cli::{IntegratorName, PointArgs, PresetsArgs};
@@ -169,27 +170,43 @@ fn point_figure(
     Ok(())
 }
 
-pub fn run(a: &PointArgs) -> Result<ExitCode> {
-    let physical_family = match (&a.physical, a.rpm) {
-        (Some(spec), Some(rpm)) => {
-            let (family, _, _) = gearsweep_sweep::plan::physical_family_point(spec, rpm)?;
-            Some(family.name().to_string())
-        }
-        _ => None,
+/// `--physical SPEC --rpm N`: the spec's family and its parameters at that speed (before
+/// `--set`), the conversion printed to stderr; `None` without `--physical`.
+fn physical(a: &PointArgs) -> Result<Option<(FamilyRef, Box<dyn Params>)>> {
+    let (Some(spec), Some(rpm)) = (&a.physical, a.rpm) else {
+        return Ok(None);
     };
-    if a.family != BEVEL || physical_family.is_some_and(|f| f != BEVEL) {
-        return run_family(a);
+    let (family, params, derived) = gearsweep_sweep::plan::physical_family_point(spec, rpm)?;
+    if a.family != BEVEL && a.family != family.name() {
+        bail!(
+            "--family {}: {} is a spec of family {}",
+            a.family,
+            spec.display(),
+            family.name()
+        );
     }
-    let params = match (&a.physical, a.rpm) {
-        (Some(spec), Some(rpm)) => {
-            let (base, derived) = gearsweep_sweep::plan::physical_point(spec, rpm)?;
-            eprintln!("{derived}");
-            eprintln!(
-                "{rpm} rpm: ω_h = {:.6}, mesh frequency {:.2} Hz",
-                base.omega_h,
-                derived.scale.mesh_hz_from_rpm(rpm)
-            );
-            let mut p = base;
+    let w = if family.name() == BEVEL {
+        "ω_h"
+    } else {
+        "omega_h"
+    };
+    eprintln!("{derived}");
+    eprintln!(
+        "{rpm} rpm: {w} = {:.6}, mesh frequency {:.2} Hz",
+        params.get("omega_h").unwrap_or(f64::NAN),
+        derived.scale.mesh_hz_from_rpm(rpm)
+    );
+    Ok(Some((family, params)))
+}
+
+pub fn run(a: &PointArgs) -> Result<ExitCode> {
+    let physical = physical(a)?;
+    if a.family != BEVEL || physical.as_ref().is_some_and(|(f, _)| f.name() != BEVEL) {
+        return run_family(a, physical);
+    }
+    let params = match (physical, a.rpm) {
+        (Some((_, base)), _) => {
+            let mut p = BevelFamily::params(base.as_ref())?.clone();
             apply_sets(&mut p, &a.set)?;
             p
         }
@@ -528,29 +545,13 @@ fn apply_family_sets(params: &mut dyn Params, sets: &[String]) -> Result<()> {
 
 /// `point` for a family other than the bevel pair: the same analysis and orbit check, a
 /// summary in the family's own state names.
-fn run_family(a: &PointArgs) -> Result<ExitCode> {
-    let (family, preset, params) = match (&a.physical, a.rpm) {
-        (Some(spec), Some(rpm)) => {
-            let (family, mut params, derived) =
-                gearsweep_sweep::plan::physical_family_point(spec, rpm)?;
-            if a.family != BEVEL && a.family != family.name() {
-                bail!(
-                    "--family {}: {} is a spec of family {}",
-                    a.family,
-                    spec.display(),
-                    family.name()
-                );
-            }
-            eprintln!("{derived}");
-            eprintln!(
-                "{rpm} rpm: omega_h = {:.6}, mesh frequency {:.2} Hz",
-                params.get("omega_h").unwrap_or(f64::NAN),
-                derived.scale.mesh_hz_from_rpm(rpm)
-            );
+fn run_family(a: &PointArgs, physical: Option<(FamilyRef, Box<dyn Params>)>) -> Result<ExitCode> {
+    let (family, preset, params) = match physical {
+        Some((family, mut params)) => {
             apply_family_sets(params.as_mut(), &a.set)?;
             (family, "physical".to_string(), params)
         }
-        _ => family_params(&a.family, a.preset.as_deref(), &a.set, a.omega)?,
+        None => family_params(&a.family, a.preset.as_deref(), &a.set, a.omega)?,
     };
     let preset = preset.as_str();
     let built = family

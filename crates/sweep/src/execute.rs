@@ -836,7 +836,20 @@ pub fn merge_with(dir: &Path, opts: &RunOptions) -> Result<RunSummary, SweepErro
                 };
                 after_sweep(&plan, dir, &meta, &opts, &mut s)?;
             }
-            _ => {}
+            Ok(_) => {}
+            Err(e) => {
+                // Only a run whose stage after the sweep is left undone needs the spec here.
+                let run = meta.iter().find(|(k, _)| k == "gearsweep.run");
+                let mode = run
+                    .and_then(|(_, v)| serde_json::from_str::<serde_json::Value>(v).ok())
+                    .and_then(|v| v.get("mode")?.as_str().map(str::to_string));
+                let staged = matches!(mode.as_deref(), Some("orbits" | "basins"));
+                if staged {
+                    return Err(bad(format!(
+                        "regimes.parquet and poincare.parquet are merged, but the orbits or basins stage cannot run: the spec in the shards' metadata does not read back ({e}; a family this build lacks?)"
+                    )));
+                }
+            }
         }
     }
     s.files.extend(crate::pictures::write_all_or_warn(dir));

@@ -215,7 +215,7 @@ impl PointSource for Feeder<'_, '_> {
                 }
             }
             // Every chain left has a point in flight, whose hand-over or report comes first.
-            return if self.active() > 0 {
+            return if active > 0 {
                 Offer::Later
             } else {
                 Offer::Never

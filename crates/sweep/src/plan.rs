@@ -1494,31 +1494,27 @@ impl Plan {
 
     /// Number of chains.
     pub fn n_chains(&self) -> usize {
-        match self.mode {
-            Mode::Continuation | Mode::Orbits | Mode::Basins => {
-                self.n_rows() * self.directions.list().len()
-            }
-            _ => (self.n_points() * self.starts as usize).div_ceil(self.block),
+        if self.continues() {
+            self.n_rows() * self.directions.list().len()
+        } else {
+            (self.n_points() * self.starts as usize).div_ceil(self.block)
         }
     }
 
     /// Chain `c` (0-based, `c < n_chains()`).
     pub fn chain(&self, c: usize) -> Chain {
-        match self.mode {
-            Mode::Continuation | Mode::Orbits | Mode::Basins => {
-                let dirs = self.directions.list();
-                Chain::Row {
-                    row: c / dirs.len(),
-                    branch: dirs[c % dirs.len()],
-                }
+        if self.continues() {
+            let dirs = self.directions.list();
+            Chain::Row {
+                row: c / dirs.len(),
+                branch: dirs[c % dirs.len()],
             }
-            _ => {
-                let tasks = self.n_points() * self.starts as usize;
-                let first = c * self.block;
-                Chain::Block {
-                    first,
-                    len: self.block.min(tasks - first),
-                }
+        } else {
+            let tasks = self.n_points() * self.starts as usize;
+            let first = c * self.block;
+            Chain::Block {
+                first,
+                len: self.block.min(tasks - first),
             }
         }
     }

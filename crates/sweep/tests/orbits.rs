@@ -316,3 +316,61 @@ fn merging_a_sharded_orbits_run_follows_the_orbits() {
         let _ = fs::remove_dir_all(d);
     }
 }
+
+/// The Duffing family under another name: a researcher's own family, which the builtin set
+/// that `gearsweep merge` reads specs with does not have.
+struct OwnDuffing(Box<dyn gearsweep_solver::model::family::Family>);
+
+impl gearsweep_solver::model::family::Family for OwnDuffing {
+    fn name(&self) -> &str {
+        "own-duffing"
+    }
+    fn about(&self) -> &str {
+        "the Duffing family, renamed"
+    }
+    fn table(&self) -> &'static [gearsweep_solver::model::family::Parameter] {
+        self.0.table()
+    }
+    fn table_presets(&self) -> &'static [gearsweep_solver::model::family::TablePreset] {
+        self.0.table_presets()
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.0.state_names()
+    }
+    fn build(
+        &self,
+        p: &dyn gearsweep_solver::model::family::Params,
+    ) -> Result<gearsweep_solver::model::family::Built, gearsweep_solver::model::params::ParamError>
+    {
+        self.0.build(p)
+    }
+}
+
+/// Shards of an orbits run of a family the merge cannot read back: the merge writes the
+/// merged files and then says, as an error, that the orbit stage could not run (instead of
+/// finishing quietly without it).
+#[test]
+fn merging_shards_of_an_unknown_family_says_the_orbit_stage_cannot_run() {
+    let duffing = gearsweep_solver::model::family::builtin()
+        .into_iter()
+        .find(|f| f.name() == "duffing")
+        .unwrap();
+    let families = gearsweep_sweep::families::Families::builtin().with(OwnDuffing(duffing));
+    let text = DUFFING.replace("family = \"duffing\"", "family = \"own-duffing\"");
+    let plan = Plan::from_text_with(&text, "own.toml", "own", &families).unwrap();
+    let dir = tmp("own-family");
+    for k in 1..=2 {
+        let opts = RunOptions {
+            out: Some(dir.clone()),
+            threads: Some(1),
+            shard: Some((k, 2)),
+            ..RunOptions::default()
+        };
+        run_plan(&plan, &opts).unwrap();
+    }
+    let e = gearsweep_sweep::merge(&dir).unwrap_err().to_string();
+    assert!(e.contains("orbits or basins stage cannot run"), "{e}");
+    assert!(e.contains("own-duffing"), "{e}");
+    assert!(dir.join("regimes.parquet").exists() && dir.join("poincare.parquet").exists());
+    let _ = fs::remove_dir_all(&dir);
+}
