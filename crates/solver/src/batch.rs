@@ -17,6 +17,13 @@
 //! batch of 14 components for transients and records and a *variational* batch of 28 for the
 //! Lyapunov runs; without Lyapunov exponents only the plain batch exists.
 //!
+//! **Plain width.** The variational batch has [`LANES`] lanes; the plain one [`LANES`], or one
+//! or four ([`PlainLanes`]) for a few continuation chains per worker: each chain has one point
+//! in its transient or record at a time and the points behind it in their Lyapunov runs, so
+//! their fronts would leave most of a full plain batch empty while the points behind still
+//! fill the variational one. Which batch runs next weighs the occupied lanes by each batch's
+//! width.
+//!
 //! **Points, not lanes.** Up to [`POINTS`] points are in flight, each in a *slot* (its analysis
 //! state and buffers, allocated once); a point holds a lane only while it integrates:
 //! - a new point starts in a free plain lane;
@@ -34,8 +41,8 @@
 //!
 //! Each round places the queued points (first in, first out; before any new point), refills
 //! free plain lanes from the [`PointSource`] while slots are free, then runs *one* batch until
-//! one of its lanes stops: the batch with more occupied lanes (ties alternate), never an empty
-//! one. This cannot deadlock: a point queues for a batch only when all its lanes are occupied,
+//! one of its lanes stops: the batch with the larger share of its lanes occupied (ties
+//! alternate), never an empty one. This cannot deadlock: a point queues for a batch only when all its lanes are occupied,
 //! and occupied lanes always have a request, so the batch a point waits for is non-empty and
 //! runs whenever the other is not fuller, and the other cannot stay fuller for ever: each of its
 //! points leaves it after finitely many runs (budgets of transient, record, Lyapunov intervals
@@ -217,20 +224,20 @@ struct Slot {
     model: Option<BevelGear>,
 }
 
-/// One batch of lanes and which slot occupies each lane.
-struct Batch {
-    stepper: Dop853Lanes<LANES>,
-    model: Option<BevelLanes<LANES>>,
-    owner: [Option<usize>; LANES],
+/// One batch of `W` lanes and which slot occupies each lane.
+struct Batch<const W: usize> {
+    stepper: Dop853Lanes<W>,
+    model: Option<BevelLanes<W>>,
+    owner: [Option<usize>; W],
     counters: BatchCounters,
 }
 
-impl Batch {
+impl<const W: usize> Batch<W> {
     fn new(integration: &Settings, dim: usize) -> Self {
         Batch {
             stepper: Dop853Lanes::new(integration, dim),
             model: None,
-            owner: [None; LANES],
+            owner: [None; W],
             counters: BatchCounters::default(),
         }
     }
@@ -258,7 +265,7 @@ impl Batch {
     }
 
     /// Step attempts of every lane so far (to count a run's steps).
-    fn attempts(&self) -> [u64; LANES] {
+    fn attempts(&self) -> [u64; W] {
         std::array::from_fn(|l| {
             let s = self.stepper.stats(l);
             s.accepted + s.rejected
@@ -266,7 +273,7 @@ impl Batch {
     }
 
     /// Count one run from the attempts before it.
-    fn count(&mut self, before: &[u64; LANES]) {
+    fn count(&mut self, before: &[u64; W]) {
         let after = self.attempts();
         let mut most = 0;
         for (a, b) in after.iter().zip(before) {
@@ -279,17 +286,44 @@ impl Batch {
     }
 }
 
+/// How many lanes the plain batch (transients and records) of a [`LaneAnalyzer`] has; the
+/// variational batch (Lyapunov runs) always has [`LANES`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum PlainLanes {
+    /// [`LANES`]: for independent points and for many continuation chains per worker.
+    #[default]
+    Full,
+    /// One: for a few continuation chains per worker. A chain has one point in its transient
+    /// or record at a time (its front) and the points behind it in their Lyapunov runs, so a
+    /// full plain batch would step empty lanes beside the fronts (a vector step costs about
+    /// the same with one lane busy as with eight), while the Lyapunov runs of the points
+    /// behind still fill the variational batch.
+    One,
+    /// Four: for a moderate number of continuation chains per worker (the same reasoning).
+    Four,
+}
+
 /// The batched analysis with all its scratch: build once per worker, feed it points through a
 /// [`PointSource`]. See the module docs for how points move between its two batches and why.
-pub struct LaneAnalyzer {
+pub struct LaneAnalyzer(Width);
+
+/// The analysis for each plain-batch width (compiled for both here, once).
+enum Width {
+    Full(Box<Lanes<LANES>>),
+    One(Box<Lanes<1>>),
+    Four(Box<Lanes<4>>),
+}
+
+/// The batched analysis with a plain batch of `P` lanes.
+struct Lanes<const P: usize> {
     settings: AnalysisSettings,
     integration: Settings,
     rel: f64,
     abs: f64,
     /// Transients and records: 14 components per lane.
-    plain: Batch,
+    plain: Batch<P>,
     /// Lyapunov runs: 28 components per lane (only with Lyapunov exponents).
-    variational: Option<Batch>,
+    variational: Option<Batch<LANES>>,
     slots: Vec<Slot>,
     /// Free slots, the next one to ask first (a slot that just finished goes to the front).
     free: VecDeque<usize>,
@@ -315,20 +349,74 @@ pub struct LaneAnalyzer {
 
 impl std::fmt::Debug for LaneAnalyzer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (settings, plain) = match &self.0 {
+            Width::Full(a) => (a.settings, PlainLanes::Full),
+            Width::One(a) => (a.settings, PlainLanes::One),
+            Width::Four(a) => (a.settings, PlainLanes::Four),
+        };
         f.debug_struct("LaneAnalyzer")
-            .field("settings", &self.settings)
-            .field("batched", &self.batched)
-            .field("unbatched", &self.unbatched)
+            .field("settings", &settings)
+            .field("plain", &plain)
+            .field("counts", &self.counts())
             .field("counters", &self.lane_counters())
             .finish()
     }
 }
 
 impl LaneAnalyzer {
-    /// Scratch for [`POINTS`] points and the batches. The settings are checked as by
-    /// [`Analyzer::new`]; settings the batch cannot serve ([`batchable`]) are an error here, so
-    /// callers choose the scalar path for them.
+    /// Scratch for [`POINTS`] points and the batches, the plain one [`PlainLanes::Full`]. The
+    /// settings are checked as by [`Analyzer::new`]; settings the batch cannot serve
+    /// ([`batchable`]) are an error here, so callers choose the scalar path for them.
     pub fn new(settings: &AnalysisSettings, integration: &Settings) -> Result<Self, AnalysisError> {
+        Self::with_plain(settings, integration, PlainLanes::Full)
+    }
+
+    /// As [`LaneAnalyzer::new`], with a plain batch of `plain` lanes. The reports are the same
+    /// whatever the width: only how many points step together differs.
+    pub fn with_plain(
+        settings: &AnalysisSettings,
+        integration: &Settings,
+        plain: PlainLanes,
+    ) -> Result<Self, AnalysisError> {
+        Ok(LaneAnalyzer(match plain {
+            PlainLanes::Full => Width::Full(Box::new(Lanes::new(settings, integration)?)),
+            PlainLanes::One => Width::One(Box::new(Lanes::new(settings, integration)?)),
+            PlainLanes::Four => Width::Four(Box::new(Lanes::new(settings, integration)?)),
+        }))
+    }
+
+    /// Points analysed in lanes and by the scalar fallback so far.
+    pub fn counts(&self) -> (u64, u64) {
+        match &self.0 {
+            Width::Full(a) => (a.batched, a.unbatched),
+            Width::One(a) => (a.batched, a.unbatched),
+            Width::Four(a) => (a.batched, a.unbatched),
+        }
+    }
+
+    /// What the scheduling did so far: steps and occupancy of each batch, waits, returns.
+    pub fn lane_counters(&self) -> LaneCounters {
+        match &self.0 {
+            Width::Full(a) => a.lane_counters(),
+            Width::One(a) => a.lane_counters(),
+            Width::Four(a) => a.lane_counters(),
+        }
+    }
+
+    /// Analyse every point `source` hands out, until it has none left for any slot. Not
+    /// generic over the source (it is asked once per point, not per step), so the batched
+    /// pipeline is compiled once, here, not again in every crate that runs it.
+    pub fn run(&mut self, source: &mut dyn PointSource) {
+        match &mut self.0 {
+            Width::Full(a) => a.run(source),
+            Width::One(a) => a.run(source),
+            Width::Four(a) => a.run(source),
+        }
+    }
+}
+
+impl<const P: usize> Lanes<P> {
+    fn new(settings: &AnalysisSettings, integration: &Settings) -> Result<Self, AnalysisError> {
         // Validates the settings exactly as the scalar analysis does.
         let check = Analyzer::new(settings, integration, N, 0)?;
         if !batchable(settings, integration) {
@@ -378,7 +466,7 @@ impl LaneAnalyzer {
                 model: None,
             });
         }
-        Ok(LaneAnalyzer {
+        Ok(Lanes {
             settings: *s,
             integration: *integration,
             rel: s.period_factor * integration.rtol,
@@ -403,13 +491,7 @@ impl LaneAnalyzer {
         })
     }
 
-    /// Points analysed in lanes and by the scalar fallback so far.
-    pub fn counts(&self) -> (u64, u64) {
-        (self.batched, self.unbatched)
-    }
-
-    /// What the scheduling did so far: steps and occupancy of each batch, waits, returns.
-    pub fn lane_counters(&self) -> LaneCounters {
+    fn lane_counters(&self) -> LaneCounters {
         let mut c = self.counters;
         c.plain = self.plain.counters;
         if let Some(v) = &self.variational {
@@ -418,10 +500,7 @@ impl LaneAnalyzer {
         c
     }
 
-    /// Analyse every point `source` hands out, until it has none left for any slot. Not
-    /// generic over the source (it is asked once per point, not per step), so the batched
-    /// pipeline is compiled once, here, not again in every crate that runs it.
-    pub fn run(&mut self, source: &mut dyn PointSource) {
+    fn run(&mut self, source: &mut dyn PointSource) {
         self.free.clear();
         self.free.extend(0..POINTS);
         self.handed.clear();
@@ -438,21 +517,27 @@ impl LaneAnalyzer {
                 debug_assert!(self.wait_plain.is_empty() && self.wait_variational.is_empty());
                 return;
             }
-            let run_variational = variational > plain
-                || (variational == plain && !self.ran_variational)
-                || plain == 0;
+            // The fuller batch runs, by the fraction of its lanes occupied (ties alternate).
+            let (v, p) = (variational * P, plain * LANES);
+            let run_variational = v > p || (v == p && !self.ran_variational) || plain == 0;
             self.ran_variational = run_variational;
-            let (stops, owner) = if run_variational {
-                self.run_variational()
+            if run_variational {
+                let (stops, owner) = self.run_variational();
+                self.on_stops(&stops, &owner);
             } else {
-                self.run_plain()
-            };
-            for (l, stop) in stops.iter().enumerate() {
-                if let (Some(reason), Some(s)) = (*stop, owner[l]) {
-                    self.on_stop(s, l, reason);
-                }
+                let (stops, owner) = self.run_plain();
+                self.on_stops(&stops, &owner);
             }
             self.hand_out(source);
+        }
+    }
+
+    /// Each lane of the batch just run that stopped, in lane order.
+    fn on_stops(&mut self, stops: &[Option<StopReason>], owner: &[Option<usize>]) {
+        for (l, (stop, owner)) in stops.iter().zip(owner).enumerate() {
+            if let (Some(reason), Some(s)) = (*stop, *owner) {
+                self.on_stop(s, l, reason);
+            }
         }
     }
 
@@ -476,11 +561,11 @@ impl LaneAnalyzer {
     }
 
     /// One run of the plain batch; the record's dense output goes to the slot of each lane.
-    fn run_plain(&mut self) -> ([Option<StopReason>; LANES], [Option<usize>; LANES]) {
+    fn run_plain(&mut self) -> ([Option<StopReason>; P], [Option<usize>; P]) {
         let owner = self.plain.owner;
         let before = self.plain.attempts();
         let Some(model) = self.plain.model.as_ref() else {
-            return ([None; LANES], owner);
+            return ([None; P], owner);
         };
         let (slots, y, f) = (&mut self.slots, &mut self.y, &mut self.f);
         let stops = self

@@ -2,7 +2,9 @@
 //! slot and lanes a point runs in, whatever runs next to it, and whether it waited for a lane
 //! (`gearsweep_solver::batch`).
 
-use gearsweep_solver::batch::{LaneAnalyzer, LaneCounters, Offer, PointSource, LANES, POINTS};
+use gearsweep_solver::batch::{
+    LaneAnalyzer, LaneCounters, Offer, PlainLanes, PointSource, LANES, POINTS,
+};
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::bevel::BevelGear;
@@ -88,17 +90,20 @@ fn batched_reports(
     settings: &AnalysisSettings,
     integration: &Settings,
 ) -> (Vec<PointReport>, Vec<usize>, (u64, u64)) {
-    let (reports, slots, counts, _) = batched_run(points, settings, integration);
+    let (reports, slots, counts, _) = batched_run(points, settings, integration, PlainLanes::Full);
     (reports, slots, counts)
 }
 
-/// As [`batched_reports`], with the analyzer's scheduling counters.
+/// As [`batched_reports`], with a plain batch of `plain` lanes and the analyzer's scheduling
+/// counters.
 fn batched_run(
     points: &[(BevelGear, Vec<f64>)],
     settings: &AnalysisSettings,
     integration: &Settings,
+    plain: PlainLanes,
 ) -> (Vec<PointReport>, Vec<usize>, (u64, u64), LaneCounters) {
-    let mut la = LaneAnalyzer::new(settings, integration).expect("batchable settings");
+    let mut la =
+        LaneAnalyzer::with_plain(settings, integration, plain).expect("batchable settings");
     let mut src = ListSource::new(points.to_vec());
     la.run(&mut src);
     assert!(
@@ -266,7 +271,8 @@ fn points_queue_for_lanes_and_return_to_the_plain_batch() {
     }
     assert!(points.len() > 2 * POINTS - LANES);
     let want = scalar_reports(&points, &settings, &integration);
-    let (got, slots, (batched, unbatched), c) = batched_run(&points, &settings, &integration);
+    let (got, slots, (batched, unbatched), c) =
+        batched_run(&points, &settings, &integration, PlainLanes::Full);
     assert_eq!((batched, unbatched), (points.len() as u64, 0));
     for (i, (g, w)) in got.iter().zip(&want).enumerate() {
         assert_eq!(text(g), text(w), "point {i} (slot {})", slots[i]);
@@ -307,5 +313,45 @@ fn points_queue_for_lanes_and_return_to_the_plain_batch() {
     assert_eq!(attempts, c.plain.lane_steps + c.variational.lane_steps);
     for b in [c.plain, c.variational] {
         assert!(b.steps > 0 && b.steps <= b.lane_steps && b.lane_steps <= LANES as u64 * b.steps);
+    }
+}
+
+/// A plain batch of one or four lanes (for a few continuation chains per worker) changes only
+/// which points step together: on the mixed set above (periodic, aperiodic, retried transients,
+/// step-budget failures) every report equals the scalar one bit for bit, the plain batch never
+/// steps more lanes than it has, and with four lanes it steps several at once.
+#[test]
+fn narrow_plain_batches_give_the_scalar_reports() {
+    let (settings, mut integration) = quick();
+    integration.max_steps = 400;
+    let mut points: Vec<_> = (0..2 * LANES + 4)
+        .map(|k| (paper_at(0.95 + 0.08 * k as f64), vec![0.0; 14]))
+        .collect();
+    let mut far = vec![0.0; 14];
+    far[6] = 40.0;
+    points.insert(3, (paper_at(1.7), far));
+    let want = scalar_reports(&points, &settings, &integration);
+    for (plain, width) in [(PlainLanes::One, 1u64), (PlainLanes::Four, 4)] {
+        let (got, slots, (batched, unbatched), c) =
+            batched_run(&points, &settings, &integration, plain);
+        assert_eq!((batched, unbatched), (points.len() as u64, 0), "{plain:?}");
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(text(g), text(w), "{plain:?}: point {i} (slot {})", slots[i]);
+        }
+        let p = c.plain;
+        assert!(
+            p.steps > 0 && p.lane_steps <= width * p.steps,
+            "{plain:?}: {p:?}"
+        );
+        if width > 1 {
+            assert!(
+                p.lane_steps > p.steps,
+                "{plain:?}: one lane at a time ({p:?})"
+            );
+        }
+        // The points behind the plain batch still share the variational one.
+        let v = c.variational;
+        assert!(v.lane_steps > v.steps, "{plain:?}: {v:?}");
+        assert!(c.returns > 0, "{plain:?}: no retried transient returned");
     }
 }

@@ -77,8 +77,8 @@ pub struct RunOptions {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Lanes {
     /// Batched when the settings allow it, every worker has at least
-    /// [`Lanes::AUTO_CHAINS_PER_LANE`] independent chains (or
-    /// [`Lanes::AUTO_CONTINUED_CHAINS_PER_LANE`] continuation chains) per lane to compute, and
+    /// [`Lanes::AUTO_CHAINS_PER_LANE`] independent chains per lane (or
+    /// [`Lanes::AUTO_CONTINUED_CHAINS_PER_WORKER`] continuation chains per worker) to compute, and
     /// the CPU has the batch's vector copies (AVX2 + FMA at least: without them a batch only
     /// adds bookkeeping).
     #[default]
@@ -93,11 +93,13 @@ impl Lanes {
     /// Chains per lane and worker from which [`Lanes::Auto`] batches: with 4 refills per lane,
     /// the lanes that idle while the last chains drain cost at most about a quarter of the run.
     pub const AUTO_CHAINS_PER_LANE: usize = 4;
-    /// The same for continuation chains (`continuation`, `orbits` and `basins` modes), which
-    /// keep a lane busy for many points and fill the variational batch with the points behind
-    /// their front: one per lane (8 per worker) gained 1.6× on 2 threads, 4 per worker broke
-    /// even, 2 lost 1.7× (`scripts/bench-continuation-lanes.sh`).
-    pub const AUTO_CONTINUED_CHAINS_PER_LANE: usize = 1;
+    /// Continuation chains (`continuation`, `orbits` and `basins` modes) per worker from which
+    /// [`Lanes::Auto`] batches. A chain's front holds one plain lane for many points and the
+    /// points behind it fill the variational batch, and the plain batch is as wide as the
+    /// fronts need (`lanes::plain_lanes`). Measured (`scripts/bench-continuation-lanes.sh`, 640
+    /// rows on 2 threads, against point by point): 1 chain per worker 0.62×, 2 per worker
+    /// 0.90×, 4 per worker 1.23×, 8 per worker 1.4–1.7×, 16 or more 2.1–2.2×.
+    pub const AUTO_CONTINUED_CHAINS_PER_WORKER: usize = 4;
 
     /// The mode named `auto`, `on` or `off`.
     pub fn parse(s: &str) -> Result<Lanes, String> {
@@ -439,6 +441,10 @@ where
     let mut times = crate::chain::RunTimes::default();
     let batched = lanes && use_lanes(plan, opts.lanes, todo.len(), pool.current_num_threads());
     if batched {
+        let per_worker = todo
+            .len()
+            .div_ceil(pool.current_num_threads().max(1))
+            .max(1);
         let queue = crate::lanes::Queue {
             plan,
             todo: &todo,
@@ -449,10 +455,8 @@ where
             computed: &computed,
             progress: &progress,
             open: &open,
-            per_worker: todo
-                .len()
-                .div_ceil(pool.current_num_threads().max(1))
-                .max(1),
+            per_worker,
+            plain: crate::lanes::plain_lanes(plan, per_worker),
         };
         for outcome in pool.broadcast(|_| crate::lanes::work(&queue)) {
             outcome?;
@@ -599,12 +603,12 @@ fn after_sweep(
 /// on `threads` workers: its settings allow it (points the batch cannot take are still
 /// analysed one by one inside it) and `mode` asks for it.
 fn use_lanes(plan: &Plan, mode: Lanes, chains: usize, threads: usize) -> bool {
-    let per_lane = if plan.continues() {
-        Lanes::AUTO_CONTINUED_CHAINS_PER_LANE
+    let per_worker = if plan.continues() {
+        Lanes::AUTO_CONTINUED_CHAINS_PER_WORKER
     } else {
-        Lanes::AUTO_CHAINS_PER_LANE
+        Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES
     };
-    let enough = chains >= per_lane * gearsweep_solver::batch::LANES * threads;
+    let enough = chains >= per_worker * threads;
     // Only families with a SIMD-lane model batch (`Family::batches`: the bevel pair); the
     // others run point by point whatever `--lanes` says.
     plan.family.batches()
@@ -958,9 +962,11 @@ mod tests {
         fn reset(&mut self) {}
     }
 
-    /// `Lanes::Auto` batches from 4 independent chains (1 continuation chain) per lane and
-    /// worker on, `On` whenever the settings
-    /// allow it, `Off` never; settings the batch cannot serve (BDF) never batch.
+    /// `Lanes::Auto` batches from 4 independent chains per lane and worker (4 continuation
+    /// chains per worker) on, `On` whenever the settings allow it, `Off` never; settings the
+    /// batch cannot serve (BDF) never batch. The plain batch is one lane wide for fewer than 8
+    /// continuation chains per worker, four for fewer than 32, full otherwise and for
+    /// independent points.
     #[test]
     fn lanes_auto_batches_only_with_enough_chains() {
         let dop = plan("[[axis]]\nname = \"omega_h\"\nvalues = [1.5]\n");
@@ -970,9 +976,20 @@ mod tests {
             "[[axis]]\nname = \"omega_h\"\nvalues = [1.5, 1.6]\n[run]\nmode = \"continuation\"\n",
         );
         let per_worker = Lanes::AUTO_CHAINS_PER_LANE * gearsweep_solver::batch::LANES;
-        let chained_per_worker =
-            Lanes::AUTO_CONTINUED_CHAINS_PER_LANE * gearsweep_solver::batch::LANES;
+        let chained_per_worker = Lanes::AUTO_CONTINUED_CHAINS_PER_WORKER;
         assert!(chained_per_worker < per_worker);
+        use crate::lanes::{plain_lanes, FOUR_PLAIN_FROM, FULL_PLAIN_FROM};
+        use gearsweep_solver::batch::PlainLanes;
+        for (n, want) in [
+            (1, PlainLanes::One),
+            (FOUR_PLAIN_FROM - 1, PlainLanes::One),
+            (FOUR_PLAIN_FROM, PlainLanes::Four),
+            (FULL_PLAIN_FROM - 1, PlainLanes::Four),
+            (FULL_PLAIN_FROM, PlainLanes::Full),
+        ] {
+            assert_eq!(plain_lanes(&chained, n), want, "{n} chains per worker");
+            assert_eq!(plain_lanes(&dop, n), PlainLanes::Full);
+        }
         for threads in [1, 2, 5] {
             let enough = per_worker * threads;
             // On a CPU without AVX2 + FMA, `auto` never batches.

@@ -19,7 +19,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::AtomicU64;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use gearsweep_solver::batch::{LaneAnalyzer, Offer, PointSource, POINTS};
+use gearsweep_solver::batch::{LaneAnalyzer, Offer, PlainLanes, PointSource, POINTS};
 use gearsweep_solver::classify::Handover;
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::family::{BevelFamily, Built};
@@ -60,6 +60,31 @@ pub(crate) struct Queue<'a> {
     /// Chains a worker works on at once, at most: the chains spread over the workers (a
     /// worker with them all would leave the others idle).
     pub(crate) per_worker: usize,
+    /// The width of each worker's plain batch ([`plain_lanes`]).
+    pub(crate) plain: PlainLanes,
+}
+
+/// Continuation chains per worker from which the plain batch has four lanes, not one.
+pub(crate) const FOUR_PLAIN_FROM: usize = 8;
+/// Continuation chains per worker from which the plain batch is full.
+pub(crate) const FULL_PLAIN_FROM: usize = 32;
+
+/// The plain batch for `per_worker` chains per worker. A continuation chain has one point in
+/// its transient or record at a time (its front), so a worker's chains fill that many plain
+/// lanes, while the points behind the fronts fill the variational batch. Measured
+/// (`scripts/bench-continuation-lanes.sh`, 640 rows on 2 threads, the same bytes each way):
+/// with 4 chains per worker one plain lane ran 8.1 s, four 8.6–9.2 s, eight 10.3–10.5 s;
+/// with 8, four lanes 6.0–6.2 s, one 6.3–6.8 s, eight 7.2 s; with 16, four 4.6–4.8 s and eight
+/// 4.8–4.9 s; with 32, eight 4.3–4.5 s and four 4.6–4.7 s. Independent points fill a full
+/// batch.
+pub(crate) fn plain_lanes(plan: &Plan, per_worker: usize) -> PlainLanes {
+    if !plan.continues() || per_worker >= FULL_PLAIN_FROM {
+        PlainLanes::Full
+    } else if per_worker >= FOUR_PLAIN_FROM {
+        PlainLanes::Four
+    } else {
+        PlainLanes::One
+    }
 }
 
 impl<'a> Queue<'a> {
@@ -267,7 +292,7 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
         orbits: OrbitCheck::default(),
         error: None,
     };
-    let mut analyzer = LaneAnalyzer::new(&plan.analysis, &plan.integrator)
+    let mut analyzer = LaneAnalyzer::with_plain(&plan.analysis, &plan.integrator, queue.plain)
         .map_err(|e| SweepError::Option(format!("batched analysis: {e}")))?;
     let outcome = catch_unwind(AssertUnwindSafe(|| analyzer.run(&mut feeder)));
     if let Some(e) = feeder.error.take() {
