@@ -347,13 +347,20 @@ struct Lanes<const P: usize> {
     counters: LaneCounters,
 }
 
+/// `$body` with `$a` bound to the analysis of whichever plain width `$width` holds.
+macro_rules! on_width {
+    ($width:expr, $a:ident => $body:expr) => {
+        match $width {
+            Width::Full($a) => $body,
+            Width::One($a) => $body,
+            Width::Four($a) => $body,
+        }
+    };
+}
+
 impl std::fmt::Debug for LaneAnalyzer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (settings, plain) = match &self.0 {
-            Width::Full(a) => (a.settings, PlainLanes::Full),
-            Width::One(a) => (a.settings, PlainLanes::One),
-            Width::Four(a) => (a.settings, PlainLanes::Four),
-        };
+        let (settings, plain) = on_width!(&self.0, a => (a.settings, a.plain_lanes()));
         f.debug_struct("LaneAnalyzer")
             .field("settings", &settings)
             .field("plain", &plain)
@@ -387,31 +394,19 @@ impl LaneAnalyzer {
 
     /// Points analysed in lanes and by the scalar fallback so far.
     pub fn counts(&self) -> (u64, u64) {
-        match &self.0 {
-            Width::Full(a) => (a.batched, a.unbatched),
-            Width::One(a) => (a.batched, a.unbatched),
-            Width::Four(a) => (a.batched, a.unbatched),
-        }
+        on_width!(&self.0, a => (a.batched, a.unbatched))
     }
 
     /// What the scheduling did so far: steps and occupancy of each batch, waits, returns.
     pub fn lane_counters(&self) -> LaneCounters {
-        match &self.0 {
-            Width::Full(a) => a.lane_counters(),
-            Width::One(a) => a.lane_counters(),
-            Width::Four(a) => a.lane_counters(),
-        }
+        on_width!(&self.0, a => a.lane_counters())
     }
 
     /// Analyse every point `source` hands out, until it has none left for any slot. Not
     /// generic over the source (it is asked once per point, not per step), so the batched
     /// pipeline is compiled once, here, not again in every crate that runs it.
     pub fn run(&mut self, source: &mut dyn PointSource) {
-        match &mut self.0 {
-            Width::Full(a) => a.run(source),
-            Width::One(a) => a.run(source),
-            Width::Four(a) => a.run(source),
-        }
+        on_width!(&mut self.0, a => a.run(source))
     }
 }
 
@@ -489,6 +484,14 @@ impl<const P: usize> Lanes<P> {
             unbatched: 0,
             counters: LaneCounters::default(),
         })
+    }
+
+    fn plain_lanes(&self) -> PlainLanes {
+        match P {
+            1 => PlainLanes::One,
+            4 => PlainLanes::Four,
+            _ => PlainLanes::Full,
+        }
     }
 
     fn lane_counters(&self) -> LaneCounters {

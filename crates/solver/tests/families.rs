@@ -550,9 +550,11 @@ fn tangents_cross_the_kinks_at_the_cost_and_order_of_the_state() {
     assert!(var.accepted as f64 <= 1.3 * plain.accepted as f64);
 
     // RK4's order in the tangent, against a tight DOP853 reference.
+    // The tangent decays to about 1e-14 over the 50 periods: an absolute tolerance far below
+    // that keeps its error controlled (relative), so the reference stays below RK4's errors.
     let tight = Settings {
         rtol: 1e-13,
-        atol: 1e-13,
+        atol: 1e-30,
         ..Settings::default()
     };
     let (reference, _) = run(&tight, &v, &[y[0], y[1], 1.0, 0.0]);
@@ -566,7 +568,10 @@ fn tangents_cross_the_kinks_at_the_cost_and_order_of_the_state() {
         ((e[2] - reference[2]).powi(2) + (e[3] - reference[3]).powi(2)).sqrt()
     };
     let errors: Vec<f64> = [0.02, 0.01, 0.005].iter().map(|&h| rk4_error(h)).collect();
-    println!("RK4 tangent errors at h = 0.02, 0.01, 0.005: {errors:?}");
+    println!(
+        "RK4 tangent errors at h = 0.02, 0.01, 0.005: {errors:?} (tangent {:.2e})",
+        reference[2].hypot(reference[3])
+    );
     for w in errors.windows(2) {
         assert!(w[0] / w[1] > 12.0, "RK4 tangent errors {errors:?}");
     }

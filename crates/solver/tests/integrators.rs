@@ -1162,3 +1162,118 @@ fn landing_on_section_times_keeps_the_step_sequence() {
     let e = max_diff(sampled.y(), one.y());
     assert!(e < 1e-8, "{e}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Dips: a surface crossed and left again within one step.
+
+/// A preloaded contact, `x'' = F − ω² max(x − b, 0)`: harmonic about `x* = b + F/ω²` while in
+/// contact (`x > b`), free flight under the constant load `F` in the gap. From rest at
+/// `x* + A` with `A` a little above `δ = F/ω²` the orbit leaves contact for a short time once
+/// per period, reaching `d = A − δ` into the gap (a shallow dip next to a grazing).
+struct Preloaded {
+    b: f64,
+    omega: f64,
+    load: f64,
+}
+impl Model for Preloaded {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
+        d[0] = y[1];
+        d[1] = self.load - self.omega * self.omega * (y[0] - self.b).max(0.0);
+    }
+    fn rhs_on_sides(&self, t: f64, y: &[f64], sides: &[i8], d: &mut [f64]) {
+        match sides[0] {
+            1 => {
+                d[0] = y[1];
+                d[1] = self.load - self.omega * self.omega * (y[0] - self.b);
+            }
+            -1 => {
+                d[0] = y[1];
+                d[1] = self.load;
+            }
+            _ => self.rhs(t, y, d),
+        }
+    }
+    fn n_events(&self) -> usize {
+        1
+    }
+    fn events(&self, _t: f64, y: &[f64], g: &mut [f64]) {
+        g[0] = y[0] - self.b;
+    }
+}
+
+impl Preloaded {
+    /// Exact solution from rest at `x* + a`, derived piecewise: the harmonic arc down to `b`
+    /// (phase `φ = arccos(−δ/a)`, speed `v_b = ω√(a² − δ²)`), free flight under `F` for
+    /// `2v_b/F`, the mirror arc back up. Period `2φ/ω + 2v_b/F`.
+    fn exact(&self, t: f64, a: f64) -> [f64; 2] {
+        let (w, f) = (self.omega, self.load);
+        let delta = f / (w * w);
+        let centre = self.b + delta;
+        let phi = (-delta / a).acos();
+        let vb = w * (a * a - delta * delta).sqrt();
+        let (arc, gap) = (phi / w, 2.0 * vb / f);
+        let s = t.rem_euclid(2.0 * arc + gap);
+        if s < arc {
+            [centre + a * (w * s).cos(), -a * w * (w * s).sin()]
+        } else if s < arc + gap {
+            let u = s - arc;
+            [self.b - vb * u + 0.5 * f * u * u, -vb + f * u]
+        } else {
+            let u = s - 2.0 * arc - gap;
+            [centre + a * (w * u).cos(), -a * w * (w * u).sin()]
+        }
+    }
+}
+
+/// With `grazing_events` (the default) the integrator finds each dip into the gap that starts
+/// and ends inside one step, and follows the exact solution to about the tolerance; without
+/// it the dips run on the contact branch and the error grows period by period, far above the
+/// tolerance. Here a dip lasts 0.028 (depth 1e-4) against steps of about 0.2.
+#[test]
+fn dips_within_one_step_are_found_and_followed() {
+    let m = Preloaded {
+        b: 1.0,
+        omega: 1.0,
+        load: 1.0,
+    };
+    let a = 1.0 + 1e-4;
+    let y0 = [m.b + 1.0 + a, 0.0];
+    // The reference is a solution, continuous across its pieces.
+    let mut d = [0.0; 2];
+    for i in 1..4000 {
+        let t = 0.01 * i as f64 + 1e-4;
+        let h = 1e-6;
+        let (lo, hi, y) = (m.exact(t - h, a), m.exact(t + h, a), m.exact(t, a));
+        m.rhs(t, &y, &mut d);
+        for k in 0..2 {
+            assert!(((hi[k] - lo[k]) / (2.0 * h) - d[k]).abs() < 1e-5, "t {t}");
+        }
+    }
+    assert_eq!(max_diff(&m.exact(0.0, a), &y0), 0.0);
+    let t_end = 60.0;
+    let error = |grazing: bool| {
+        let settings = Settings {
+            rtol: 1e-10,
+            atol: 1e-10,
+            grazing_events: grazing,
+            ..Settings::default()
+        };
+        let mut s = Dop853::new(&settings, 2, 1);
+        assert_eq!(run_to(&mut s, &m, 0.0, &y0, t_end), StopReason::Reached);
+        let st = s.stats();
+        (max_diff(s.y(), &m.exact(t_end, a)), st.events, st.accepted)
+    };
+    let (with, events_with, steps) = error(true);
+    let (without, events_without, _) = error(false);
+    println!(
+        "dips: error {with:.2e} with ({events_with} events), {without:.2e} without \
+         ({events_without} events), {steps} steps"
+    );
+    // About nine periods: two crossings per dip.
+    assert!(events_with >= 16, "{events_with} crossings found");
+    assert!(with < 1e-8, "with dips: error {with:e}");
+    assert!(without > 100.0 * with, "without dips: error {without:e}");
+}

@@ -163,6 +163,7 @@ pub(crate) fn provenance(plan: &Plan, analysis: &str) -> Vec<(String, String)> {
         "method": method, "h": h, "max_order": max_order, "rtol": i.rtol, "atol": i.atol,
         "h_max": if i.h_max.is_finite() { Some(i.h_max) } else { None },
         "h_init": i.h_init, "max_steps": i.max_steps, "locate_events": i.locate_events,
+        "grazing_events": i.grazing_events,
     });
     let run = serde_json::json!({
         "mode": plan.mode.as_str(),

@@ -1380,6 +1380,9 @@ impl Plan {
             }
             s.max_steps = n as u64;
         }
+        if let Some(g) = &i.grazing_events {
+            s.grazing_events = *g.get_ref();
+        }
         let h = cx.positive(&i.h, "integrator.h")?;
         if let (Some(hs), false) = (&i.h, method == "rk4") {
             return Err(cx.err(

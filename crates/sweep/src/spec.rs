@@ -206,6 +206,9 @@ pub struct IntegratorSection {
     /// Highest order of the BDF method (1..=5, default 5).
     pub max_order: Option<Spanned<i64>>,
     pub max_steps: Option<Spanned<i64>>,
+    /// Find a switching surface crossed and left within one step (default true; models with
+    /// switching events only).
+    pub grazing_events: Option<Spanned<bool>>,
 }
 
 /// `[output]`.

@@ -55,8 +55,8 @@
 //! sign) gets the cubic Hermite estimate of its event function; where that comes at least
 //! half way to the surface, the dense output is searched for the minimum (golden section), and
 //! if it lies beyond the surface the first crossing is located on `[t0, t_min]` and the step
-//! redone to end on it, as for any crossing. Off, these dips go unseen (the sweep's analysis,
-//! whose SIMD lanes do the same). A contact that touches the surface without crossing it is
+//! redone to end on it, as for any crossing. Off, these dips go unseen. A contact that touches
+//! the surface without crossing it is
 //! not an event. When the refinement cap (12 redos) is hit, the crossing is committed where
 //! the step ended.
 

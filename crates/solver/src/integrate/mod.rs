@@ -110,9 +110,10 @@ pub struct Settings {
     /// Locate switching events (on by default; off only to show what is lost without it).
     pub locate_events: bool,
     /// Also find a surface crossed and left again within one step (a shallow dip next to a
-    /// grazing), which leaves equal signs at both ends: `events` module, "Dips". Off by
-    /// default (a sweep's analysis and its SIMD lanes run without it); on for shooting and
-    /// continuation, whose monodromy must see every stretch beyond a surface.
+    /// grazing), which leaves equal signs at both ends: `events` module, "Dips". On by
+    /// default: without it such a step is integrated wholly on the side it began on. It acts
+    /// only on models with switching events (the SIMD lanes take none, so it never changes
+    /// what they compute).
     pub grazing_events: bool,
 }
 
@@ -126,7 +127,7 @@ impl Default for Settings {
             h_init: 0.0,
             max_steps: 10_000_000,
             locate_events: true,
-            grazing_events: false,
+            grazing_events: true,
         }
     }
 }
