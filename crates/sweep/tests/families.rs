@@ -297,3 +297,57 @@ lyapunov_block_periods = 8
     }
     let _ = (fs::remove_dir_all(&whole), fs::remove_dir_all(&parts));
 }
+
+/// Near a grazing the spur pair's orbit dips into the gap and back within one step. The down
+/// continuation of `scripts/spur-report.sh` at F_a/F_m = 1 (Kahraman & Singh's pair, ζ = 0.05,
+/// F_m = F_a = 0.1, b = 1), here from Ω_h = 0.42: at Ω_h = 0.38, rtol = atol = 1e-9, the point
+/// gets the label of the same chain at 1e-12 (period 16, whose steps are short enough to see
+/// the dips without looking for them) when the dips are found (`grazing_events`, the
+/// default), and a wrong one (chaotic) when they are not. The label does not move with the
+/// last bits of Ω_h (chains from 0.42, 0.46, 0.5 and 2.5, checked by hand).
+#[test]
+fn spur_dips_give_the_label_of_a_tight_tolerance() {
+    let label_at_038 = |tol: f64, grazing: bool| -> String {
+        let text = format!(
+            "[model]\nfamily = \"spur-1dof\"\npreset = \"kahraman-singh-1990\"\n\
+             set = {{ f_a1 = 0.1 }}\n[[axis]]\nname = \"omega_h\"\n\
+             linspace = [0.36, 0.42, 4]\n[run]\nmode = \"continuation\"\n\
+             directions = \"down\"\n[analysis]\nmax_transient_periods = 4000\n\
+             [integrator]\nrtol = {tol:e}\natol = {tol:e}\ngrazing_events = {grazing}\n"
+        );
+        let plan = Plan::from_text(&text, "spur-dips.toml", "spur-dips").unwrap();
+        let out = tmp(&format!("dips-{tol:e}-{grazing}"));
+        let opts = RunOptions {
+            out: Some(out.clone()),
+            threads: Some(2),
+            ..RunOptions::default()
+        };
+        run_plan(&plan, &opts).unwrap();
+        let batch = OpenedFile::open(&out.join("regimes.parquet"))
+            .unwrap()
+            .read_all()
+            .unwrap();
+        let omega = column::<Float64Array>(&batch, "omega_h").unwrap();
+        let regime = column::<StringArray>(&batch, "regime").unwrap();
+        let period = batch
+            .column_by_name("period")
+            .expect("period column")
+            .as_any()
+            .downcast_ref::<gearsweep_sweep::arrow::array::UInt32Array>()
+            .expect("period is u32");
+        let i = (0..batch.num_rows())
+            .find(|&i| (omega.value(i) - 0.38).abs() < 1e-9)
+            .expect("a row at 0.38");
+        let _ = fs::remove_dir_all(&out);
+        let p = (!period.is_null(i)).then(|| period.value(i));
+        format!("{} {p:?}", regime.value(i))
+    };
+    let reference = label_at_038(1e-12, true);
+    assert_eq!(reference, label_at_038(1e-12, false), "the reference");
+    assert_eq!(label_at_038(1e-9, true), reference);
+    assert_ne!(
+        label_at_038(1e-9, false),
+        reference,
+        "without dips the label is right as well: this test no longer sees them"
+    );
+}
