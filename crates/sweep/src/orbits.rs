@@ -62,7 +62,7 @@ use crate::arrow::array::{
 use crate::arrow::datatypes::{DataType, Field, Schema};
 use crate::arrow::record_batch::RecordBatch;
 use crate::error::SweepError;
-use crate::output::{column, write_file, writer_properties, OpenedFile};
+use crate::output::{column, write_file, writer_properties, AtomicParquet, OpenedFile};
 use crate::plan::{OrbitsPlan, Plan};
 use crate::solver::{AnalyzerSolver, PointSolver};
 
@@ -215,12 +215,20 @@ pub fn run(
     let mesh = build(op.range.0).ok().and_then(|m| m.mesh());
     let half_backlash = mesh.map(|m| m.half_backlash);
     let props = || writer_properties(metadata, plan.row_group_rows);
+    // One batch per branch, so the Arrow arrays never hold more than one branch's rows.
     let orbits_path = out.join("orbits.parquet");
-    write_file(
-        &orbits_path,
-        &orbits_batch(&branches, &axis, &names, half_backlash)?,
-        props(),
-    )?;
+    let empty = orbits_batch(&[], 0, &axis, &names, half_backlash)?;
+    let mut file = AtomicParquet::create(&orbits_path, empty.schema(), props())?;
+    for (id, b) in branches.iter().enumerate() {
+        file.write(&orbits_batch(
+            std::slice::from_ref(b),
+            id,
+            &axis,
+            &names,
+            half_backlash,
+        )?)?;
+    }
+    file.commit()?;
     let bif_path = out.join("bifurcations.parquet");
     write_file(
         &bif_path,
@@ -422,8 +430,10 @@ fn contact_label(lo: f64, hi: f64, b: f64) -> Option<&'static str> {
     contact_shares(&[lo, hi], b).map(|c| c.label.as_str())
 }
 
+/// The rows of `branches`, numbered from branch `first`.
 fn orbits_batch(
     branches: &[Branch],
+    first: usize,
     axis: &str,
     names: &[String],
     half_backlash: Option<f64>,
@@ -468,7 +478,7 @@ fn orbits_batch(
     let mut contact = StringBuilder::new();
     let mut states: Vec<Float64Builder> = names.iter().map(|_| Float64Builder::new()).collect();
     let mut section = ListBuilder::new(Float64Builder::new());
-    for (id, b) in branches.iter().enumerate() {
+    for (id, b) in (first..).zip(branches) {
         for (k, p) in b.points.iter().enumerate() {
             branch.append_value(id as u32);
             parent.append_option(b.parent.map(|v| v as u32));
