@@ -42,13 +42,13 @@
 //! Each round places the queued points (first in, first out; before any new point), refills
 //! free plain lanes from the [`PointSource`] while slots are free, then runs *one* batch until
 //! one of its lanes stops: the batch with the larger share of its lanes occupied (ties
-//! alternate), never an empty one. This cannot deadlock: a point queues for a batch only when all its lanes are occupied,
-//! and occupied lanes always have a request, so the batch a point waits for is non-empty and
-//! runs whenever the other is not fuller, and the other cannot stay fuller for ever: each of its
-//! points leaves it after finitely many runs (budgets of transient, record, Lyapunov intervals
-//! and steps per request), and the only way to keep the plain batch full without feeding the
-//! variational one is a stream of points that fail before their Lyapunov run, which the finite
-//! source ends. With all `POINTS` slots taken, the plain batch cannot be refilled, so the
+//! alternate), never an empty one. This cannot deadlock: a point queues for a batch only when
+//! all its lanes are occupied, and occupied lanes always have a request, so the batch a point
+//! waits for is non-empty and runs whenever the other is not fuller, and the other cannot stay
+//! fuller for ever: each of its points leaves it after finitely many runs (budgets of
+//! transient, record, Lyapunov intervals and steps per request), and the only way to keep the
+//! plain batch full without feeding the variational one is a stream of points that fail before
+//! their Lyapunov run, which the finite source ends. With all `POINTS` slots taken, the plain batch cannot be refilled, so the
 //! variational batch (full, with its queue behind it) runs and drains.
 //!
 //! **Same numbers.** Every lane follows its own step sequence bit for bit as the scalar
@@ -307,7 +307,7 @@ pub enum PlainLanes {
 /// [`PointSource`]. See the module docs for how points move between its two batches and why.
 pub struct LaneAnalyzer(Width);
 
-/// The analysis for each plain-batch width (compiled for both here, once).
+/// The analysis for each plain-batch width (each compiled here, once).
 enum Width {
     Full(Box<Lanes<LANES>>),
     One(Box<Lanes<1>>),
@@ -360,10 +360,10 @@ macro_rules! on_width {
 
 impl std::fmt::Debug for LaneAnalyzer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (settings, plain) = on_width!(&self.0, a => (a.settings, a.plain_lanes()));
+        let settings = on_width!(&self.0, a => a.settings);
         f.debug_struct("LaneAnalyzer")
             .field("settings", &settings)
-            .field("plain", &plain)
+            .field("plain", &self.plain())
             .field("counts", &self.counts())
             .field("counters", &self.lane_counters())
             .finish()
@@ -390,6 +390,15 @@ impl LaneAnalyzer {
             PlainLanes::One => Width::One(Box::new(Lanes::new(settings, integration)?)),
             PlainLanes::Four => Width::Four(Box::new(Lanes::new(settings, integration)?)),
         }))
+    }
+
+    /// The width of the plain batch.
+    pub fn plain(&self) -> PlainLanes {
+        match self.0 {
+            Width::Full(_) => PlainLanes::Full,
+            Width::One(_) => PlainLanes::One,
+            Width::Four(_) => PlainLanes::Four,
+        }
     }
 
     /// Points analysed in lanes and by the scalar fallback so far.
@@ -484,14 +493,6 @@ impl<const P: usize> Lanes<P> {
             unbatched: 0,
             counters: LaneCounters::default(),
         })
-    }
-
-    fn plain_lanes(&self) -> PlainLanes {
-        match P {
-            1 => PlainLanes::One,
-            4 => PlainLanes::Four,
-            _ => PlainLanes::Full,
-        }
     }
 
     fn lane_counters(&self) -> LaneCounters {
