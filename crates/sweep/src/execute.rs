@@ -97,8 +97,8 @@ impl Lanes {
     /// [`Lanes::Auto`] batches. A chain's front holds one plain lane for many points and the
     /// points behind it fill the variational batch, and the plain batch is as wide as the
     /// fronts need (`lanes::plain_lanes`). Measured (`scripts/bench-continuation-lanes.sh`, 640
-    /// rows on 2 threads, against point by point): 1 chain per worker 0.62×, 2 per worker
-    /// 0.90×, 4 per worker 1.23×, 8 per worker 1.4–1.7×, 16 or more 2.1–2.2×.
+    /// rows on 2 threads, against point by point): 1 chain per worker 0.66×, 2 per worker
+    /// 0.95×, 4 per worker 1.28×, 8 per worker 1.75×, 16 or 32 per worker 2.1–2.3×.
     pub const AUTO_CONTINUED_CHAINS_PER_WORKER: usize = 4;
 
     /// The mode named `auto`, `on` or `off`.

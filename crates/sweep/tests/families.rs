@@ -5,7 +5,7 @@
 use std::fs;
 use std::path::PathBuf;
 
-use gearsweep_sweep::arrow::array::{Array, Float64Array, StringArray};
+use gearsweep_sweep::arrow::array::{Array, Float64Array, StringArray, UInt32Array};
 use gearsweep_sweep::execute::{run_plan, RunOptions};
 use gearsweep_sweep::output::{column, OpenedFile};
 use gearsweep_sweep::plan::Plan;
@@ -329,12 +329,7 @@ fn spur_dips_give_the_label_of_a_tight_tolerance() {
             .unwrap();
         let omega = column::<Float64Array>(&batch, "omega_h").unwrap();
         let regime = column::<StringArray>(&batch, "regime").unwrap();
-        let period = batch
-            .column_by_name("period")
-            .expect("period column")
-            .as_any()
-            .downcast_ref::<gearsweep_sweep::arrow::array::UInt32Array>()
-            .expect("period is u32");
+        let period = column::<UInt32Array>(&batch, "period").unwrap();
         let i = (0..batch.num_rows())
             .find(|&i| (omega.value(i) - 0.38).abs() < 1e-9)
             .expect("a row at 0.38");
