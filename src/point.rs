@@ -10,9 +10,6 @@ use gearsweep_solver::model::bevel::{BevelGear, DIM, STATE_NAMES, VN, XN};
 use gearsweep_solver::model::family::{BevelFamily, Built, Params, BEVEL};
 use gearsweep_solver::model::params::{Backlash, BevelParams, NAMES};
 use gearsweep_solver::model::{has_jacobian, Model};
-use gearsweep_solver::orbit::{
-    verify_periodic_bevel, verify_periodic_built, OrbitSettings, Shooting,
-};
 use gearsweep_solver::report::PointReport;
 use gearsweep_solver::section::{Strobe, TimeSeries};
 use gearsweep_solver::spectrum::Spectrum;
@@ -224,12 +221,9 @@ pub fn run(a: &PointArgs) -> Result<ExitCode> {
     let analysis = analysis_settings(a, DIM)?;
     let mut analyzer = Analyzer::new(&analysis, &settings, DIM, gear.n_events())?;
     let start = Instant::now();
-    let mut report = analyzer.analyze_bevel(&gear, &[0.0; DIM]);
-    // A periodic label is checked against its refined orbit, as in every sweep.
-    if report.regime == gearsweep_solver::report::Regime::Periodic {
-        let mut shooting = Shooting::new(&OrbitSettings::default(), DIM, gear.n_events())?;
-        verify_periodic_bevel(&mut shooting, &gear, &mut report);
-    }
+    // A periodic label comes back checked against its refined orbit (the analysis's orbit
+    // phase), as in every sweep.
+    let report = analyzer.analyze_bevel(&gear, &[0.0; DIM]);
     let elapsed = start.elapsed().as_secs_f64();
 
     // The fit range only matters for the polynomial backlash: how much of the recorded motion
@@ -570,11 +564,7 @@ fn run_family(a: &PointArgs, physical: Option<(FamilyRef, Box<dyn Params>)>) -> 
     let analysis = analysis_settings(a, dim)?;
     let mut analyzer = Analyzer::new(&analysis, &settings, dim, n_events)?;
     let start = Instant::now();
-    let mut report = analyzer.analyze_built(&built, &y0);
-    if report.regime == gearsweep_solver::report::Regime::Periodic {
-        let mut shooting = Shooting::new(&OrbitSettings::default(), dim, n_events)?;
-        verify_periodic_built(&mut shooting, &built, &mut report);
-    }
+    let report = analyzer.analyze_built(&built, &y0);
     let elapsed = start.elapsed().as_secs_f64();
     let period = model.forcing_period().unwrap_or(f64::NAN);
     if let Some(path) = &a.plot {

@@ -65,7 +65,8 @@
 use std::collections::VecDeque;
 
 use crate::classify::{
-    check_stretch, AnalysisError, AnalysisSettings, Analyzer, Evidence, Failure,
+    apply_orbit, check_stretch, exponents_from_orbit, orbit_shooting, record_orbit, AnalysisError,
+    AnalysisSettings, Analyzer, Evidence, Failure,
 };
 use crate::integrate::lanes::{Dop853Lanes, LaneSnapshot};
 use crate::integrate::{DenseOutput, Method, Settings, Stats, StopReason};
@@ -73,6 +74,7 @@ use crate::lyapunov::{Benettin, LyapunovError, LyapunovSettings};
 use crate::model::bevel::BevelGear;
 use crate::model::lanes::{compatible, BevelLanes};
 use crate::model::Model;
+use crate::orbit::{RecordOrbit, Shooting};
 use crate::report::{PointReport, Regime, SpectralPeak};
 use crate::section::{Strobe, StrobeRun, TimeSeries};
 use crate::spectrum::Spectrum;
@@ -201,7 +203,8 @@ struct Slot {
     run: Option<StrobeRun>,
     used: u32,
     periodic_only: bool,
-    /// Counters of the Lyapunov runs of this point, and of the run in progress.
+    /// Counters of the Lyapunov runs and the orbit check of this point, and of the run in
+    /// progress.
     lyapunov_stats: Stats,
     run_stats: Stats,
     /// The plain integration, parked while the point is out of its plain lane (`place` is not
@@ -222,6 +225,8 @@ struct Slot {
     tangent: Vec<f64>,
     /// The point's model (for the record's judgements, and for the lanes it moves to).
     model: Option<BevelGear>,
+    /// The orbit check of the record, written into the report after the label.
+    orbit: Option<RecordOrbit>,
 }
 
 /// One batch of `W` lanes and which slot occupies each lane.
@@ -340,6 +345,10 @@ struct Lanes<const P: usize> {
     peaks: Vec<SpectralPeak>,
     y: Vec<f64>,
     f: Vec<f64>,
+    /// The orbit check's shooting scratch (scalar: one orbit at a time, between batch runs)
+    /// and its exponents.
+    shooting: Option<Shooting>,
+    exponents: Vec<f64>,
     /// For points the batch cannot take, built on first use (dimension, events, analyzer).
     scalar: Option<(usize, usize, Analyzer)>,
     batched: u64,
@@ -468,6 +477,7 @@ impl<const P: usize> Lanes<P> {
                 }),
                 tangent: vec![0.0; if s.lyapunov { NV } else { N }],
                 model: None,
+                orbit: None,
             });
         }
         Ok(Lanes {
@@ -488,6 +498,8 @@ impl<const P: usize> Lanes<P> {
             peaks: Vec::with_capacity(s.spectrum_peaks),
             y: vec![0.0; N],
             f: vec![0.0; N],
+            shooting: orbit_shooting(s, N, 0),
+            exponents: Vec::with_capacity(1),
             scalar: Some((N, 0, check)),
             batched: 0,
             unbatched: 0,
@@ -724,6 +736,7 @@ impl<const P: usize> Lanes<P> {
             }
         }
         slot.model = Some(gear);
+        slot.orbit = None;
         slot.used = 0;
         slot.periodic_only = false;
         slot.lyapunov_stats = Stats::default();
@@ -864,7 +877,23 @@ impl<const P: usize> Lanes<P> {
                     slot.report.handover = slot.report.usable_final_state();
                     self.handed.push(s);
                 }
-                if self.settings.lyapunov {
+                // The orbit check, as in `Analyzer::analyze_with`: the point stays in its plain
+                // lane while its orbit is refined; λ from the multipliers skips the Lyapunov run.
+                slot.orbit = slot.model.as_ref().and_then(|m| {
+                    record_orbit(&self.settings, self.shooting.as_mut(), m, &slot.report)
+                });
+                if let Some(o) = &slot.orbit {
+                    slot.lyapunov_stats += o.stats();
+                }
+                let from_orbit = exponents_from_orbit(
+                    &self.settings,
+                    slot.orbit.as_ref(),
+                    &mut slot.report,
+                    &mut self.exponents,
+                );
+                if from_orbit {
+                    self.decide(s, None);
+                } else if self.settings.lyapunov {
                     self.leave_plain(s, l);
                 } else {
                     self.decide(s, None);
@@ -1149,7 +1178,9 @@ impl<const P: usize> Lanes<P> {
         let mut report = std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
         report.stats = stats;
         report.stats += slot.lyapunov_stats;
+        let orbit = slot.orbit.take();
         self.evidence().label(&mut report, lyapunov_note);
+        apply_orbit(&self.settings, orbit, &mut report);
         self.finish(s, report);
     }
 
@@ -1163,6 +1194,7 @@ impl<const P: usize> Lanes<P> {
         slot.phase = Phase::Idle;
         slot.run = None;
         slot.model = None;
+        slot.orbit = None;
         self.done[s] = Some(report);
     }
 

@@ -25,17 +25,24 @@
 //! 2. **Record** `record_periods` periods: Poincaré points and `samples_per_period` samples per
 //!    period of the mesh displacement `x_n` (component 0 for models without a mesh).
 //! 3. **Period**: the smallest `p ≤ p_max` with which the recorded points repeat.
-//! 4. **Largest Lyapunov exponent** (or the first `lyapunov_exponents`), Benettin's method from
+//! 4. **Orbit check** ([`OrbitCheck`], default `Exponents`): a settled record with a period `p`
+//!    (of a forced model) has its orbit refined by multiple shooting from its last Poincaré
+//!    point. Where the orbit confirms the record (converged, stable, within
+//!    [`crate::orbit::VERIFY_DISTANCE`] of it) its Floquet multipliers give the exponents
+//!    exactly, `λ_i = ln |μ_i| / (pT)` with `lyapunov_error` 0, and step 5 is skipped: it is
+//!    most of a periodic point's work. After the label the check goes into the report
+//!    (`floquet_max`, `orbit_residual`, a revised period, a note where it does not confirm).
+//! 5. **Largest Lyapunov exponent** (or the first `lyapunov_exponents`), Benettin's method from
 //!    the end of the record, renormalised every section period: the second, independent piece
 //!    of evidence. When it is inconclusive — no period repeats and λ lies inside its zero band,
 //!    which is either a torus or chaos measured too briefly — the run goes on
 //!    `lyapunov_extend` times longer from where it ended and that longer estimate decides. Weak
 //!    chaos (λ ≈ 0.015 per τ at the paper's ω_h = 2.5) needs ~1,000 periods to leave the band;
 //!    periodic points, most of a sweep, keep the short run.
-//! 5. **Spectrum** of `x_n`: its strongest lines in units of the section frequency `2π/T`
+//! 6. **Spectrum** of `x_n`: its strongest lines in units of the section frequency `2π/T`
 //!    (`ω_h` for the gear model).
-//! 6. **Contact** shares of `x_n` (gear models).
-//! 7. **Label**, with `band = max(lyapunov_band · err, lyapunov_floor / T)` (`T` the section
+//! 7. **Contact** shares of `x_n` (gear models).
+//! 8. **Label**, with `band = max(lyapunov_band · err, lyapunov_floor / T)` (`T` the section
 //!    period, so the floor is a bound on λ·T, the exponent per period):
 //!    - `unbounded`: the state became non-finite or `|y|_∞` exceeded `bound` (at a section point,
 //!      in the dense series, or during the Lyapunov run);
@@ -48,8 +55,8 @@
 //!    - `quasi-periodic`: no period and `|λ| ≤ band`.
 //!
 //! `PointReport::stats` sums the counters of every integration of the point: transient and
-//! record (including the dense-output stages), the Lyapunov run, and the retried transient, on
-//! every exit path. Work done outside `analyze` (e.g. the CLI re-simulating a window for its
+//! record (including the dense-output stages), the orbit check's shooting, the Lyapunov run,
+//! and the retried transient, on every exit path. Work done outside `analyze` (e.g. the CLI re-simulating a window for its
 //! plot) is not part of it.
 
 use crate::contact::contact_shares;
@@ -58,6 +65,7 @@ use crate::lyapunov::{Lyapunov, LyapunovError, LyapunovSettings};
 use crate::model::bevel::BevelGear;
 use crate::model::family::Built;
 use crate::model::Model;
+use crate::orbit::{OrbitSettings, RecordOrbit, Shooting};
 use crate::period::{detect_period, repeat_error, tolerance};
 use crate::report::{PointReport, Regime, SpectralPeak};
 use crate::section::{Strobe, TimeSeries};
@@ -121,6 +129,41 @@ pub struct AnalysisSettings {
     pub bound: f64,
     /// Section period for unforced models, τ (default 1).
     pub unforced_interval: f64,
+    /// What the analysis does with the orbit of a periodic record (default
+    /// [`OrbitCheck::Exponents`]).
+    pub orbit_check: OrbitCheck,
+}
+
+/// The orbit check of the analysis: a settled record with a period `p` (of a forced model) has
+/// its orbit refined by multiple shooting from its last Poincaré point
+/// ([`crate::orbit::RecordOrbit`], the rules of [`crate::orbit::verify_periodic`]) once the
+/// record is judged, before λ and the label.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OrbitCheck {
+    /// No shooting in the analysis (a caller may check periodic labels afterwards with
+    /// [`crate::orbit::verify_periodic`]).
+    Off,
+    /// Periodic labels are backed by the refined orbit (`floquet_max`, `orbit_residual`, a
+    /// revised period, a note where it does not confirm the record); λ comes from the Benettin
+    /// run at every point.
+    Verify,
+    /// As [`OrbitCheck::Verify`], and where the orbit confirms the record (converged, stable,
+    /// on the record) λ comes from its Floquet multipliers, `λ_i = ln |μ_i| / (p T)`, with
+    /// `lyapunov_error` 0: exact for the orbit, where a Benettin run only converges to it. The
+    /// Benettin run, most of a periodic point's work, is skipped there; everywhere else λ comes
+    /// from it as with `Verify`.
+    Exponents,
+}
+
+impl OrbitCheck {
+    /// `off`, `verify` or `exponents`.
+    pub fn name(self) -> &'static str {
+        match self {
+            OrbitCheck::Off => "off",
+            OrbitCheck::Verify => "verify",
+            OrbitCheck::Exponents => "exponents",
+        }
+    }
 }
 
 impl Default for AnalysisSettings {
@@ -145,6 +188,7 @@ impl Default for AnalysisSettings {
             lyapunov_floor: 3e-3,
             bound: 1e6,
             unforced_interval: 1.0,
+            orbit_check: OrbitCheck::Exponents,
         }
     }
 }
@@ -186,6 +230,10 @@ pub struct Analyzer {
     joint: Vec<f64>,
     record: Vec<f64>,
     peaks: Vec<SpectralPeak>,
+    /// The orbit check's shooting scratch (`None`: [`OrbitCheck::Off`], or a model shape
+    /// shooting cannot take), and its exponents.
+    shooting: Option<Shooting>,
+    exponents: Vec<f64>,
     rel: f64,
     abs: f64,
 }
@@ -344,6 +392,8 @@ impl Analyzer {
             joint: Vec::with_capacity(2 * block),
             record: Vec::with_capacity(s.record_periods as usize * dim),
             peaks: Vec::with_capacity(s.spectrum_peaks),
+            shooting: orbit_shooting(s, dim, n_events),
+            exponents: Vec::with_capacity(s.lyapunov_exponents),
             rel: s.period_factor * integration.rtol,
             abs: s.period_factor * integration.atol,
         })
@@ -496,9 +546,22 @@ impl Analyzer {
                 handover(Handover::Provisional(&report.final_state));
             }
 
+            // The orbit check: a periodic record's orbit refined, λ from its multipliers where
+            // it confirms the record.
+            let orbit = record_orbit(&self.settings, self.shooting.as_mut(), model, &report);
+            if let Some(o) = &orbit {
+                lyapunov_stats += o.stats();
+            }
+            let from_orbit = exponents_from_orbit(
+                &self.settings,
+                orbit.as_ref(),
+                &mut report,
+                &mut self.exponents,
+            );
+
             // (d) Largest exponent(s), from the end of the record.
             let mut lyapunov_note = None;
-            if let Some(l) = self.lyapunov.as_mut() {
+            if let Some(l) = self.lyapunov.as_mut().filter(|_| !from_orbit) {
                 let t_end = self.stepper.t();
                 let result = l.run(model, t_end, self.stepper.y());
                 lyapunov_stats += l.stats();
@@ -570,6 +633,7 @@ impl Analyzer {
             if model.forcing_period().is_none() {
                 unforced_label(&mut report);
             }
+            apply_orbit(&self.settings, orbit, &mut report);
             return report;
         }
     }
@@ -680,6 +744,76 @@ impl Analyzer {
     fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
         let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
         post.label(report, lyapunov_note)
+    }
+}
+
+/// The orbit check's shooting scratch for models of this shape (`None` where the settings turn
+/// the check off, or shooting cannot take the shape: then no orbit is checked).
+pub(crate) fn orbit_shooting(
+    settings: &AnalysisSettings,
+    dim: usize,
+    n_events: usize,
+) -> Option<Shooting> {
+    (settings.orbit_check != OrbitCheck::Off)
+        .then(|| Shooting::new(&OrbitSettings::default(), dim, n_events).ok())
+        .flatten()
+}
+
+/// The orbit check of a judged record (see [`OrbitCheck`]): its orbit refined where the
+/// settings ask for it and the record is settled with a period, of a forced model. One copy,
+/// for [`Analyzer`] and the batched analysis.
+pub(crate) fn record_orbit<M: Model + ?Sized>(
+    settings: &AnalysisSettings,
+    shooting: Option<&mut Shooting>,
+    model: &M,
+    report: &PointReport,
+) -> Option<RecordOrbit> {
+    let wanted = settings.orbit_check != OrbitCheck::Off
+        && report.settled
+        && report.period.is_some()
+        && model.forcing_period().is_some();
+    if !wanted {
+        return None;
+    }
+    RecordOrbit::check(shooting?, model, report)
+}
+
+/// λ (and the spectrum, for more than one exponent) from the orbit's multipliers into `report`
+/// where [`OrbitCheck::Exponents`] asks for it and the orbit confirms the record; whether it
+/// did (then the Benettin run is skipped). `scratch` holds the exponents.
+pub(crate) fn exponents_from_orbit(
+    settings: &AnalysisSettings,
+    orbit: Option<&RecordOrbit>,
+    report: &mut PointReport,
+    scratch: &mut Vec<f64>,
+) -> bool {
+    let k = settings.lyapunov_exponents;
+    let wanted = settings.orbit_check == OrbitCheck::Exponents && settings.lyapunov && k > 0;
+    let Some(orbit) = orbit.filter(|_| wanted) else {
+        return false;
+    };
+    if !orbit.exponents(k, scratch) {
+        return false;
+    }
+    report.lyapunov_max = scratch[0];
+    report.lyapunov_error = 0.0;
+    if k > 1 {
+        report.lyapunov_spectrum = Some(scratch.clone());
+    }
+    true
+}
+
+/// After the label: the orbit check into the report (a periodic one gets its
+/// `floquet_max`, `orbit_residual`, revised period or note), and the report marked checked
+/// wherever the check is on.
+pub(crate) fn apply_orbit(
+    settings: &AnalysisSettings,
+    orbit: Option<RecordOrbit>,
+    report: &mut PointReport,
+) {
+    match orbit {
+        Some(o) => o.apply(report),
+        None => report.orbit_checked = settings.orbit_check != OrbitCheck::Off,
     }
 }
 

@@ -607,74 +607,189 @@ impl Shooting {
 /// - not confirmed (no convergence, an unstable orbit, or one away from the record): the period
 ///   stays and a note says why.
 ///
-/// Other reports are left as they are.
+/// Other reports, and reports whose orbit was checked already (by the analysis itself, see
+/// [`crate::classify::OrbitCheck`]), are left as they are. It is [`RecordOrbit::check`]
+/// followed by [`RecordOrbit::apply`].
 pub fn verify_periodic<M: Model + ?Sized>(
     shooting: &mut Shooting,
     model: &M,
     report: &mut crate::report::PointReport,
 ) {
-    let (crate::report::Regime::Periodic, Some(p)) = (report.regime, report.period) else {
-        return;
-    };
-    let n = report.dim;
-    let points = report.poincare.len() / n.max(1);
-    if points == 0 || p as usize > MAX_PERIOD {
+    if report.orbit_checked || report.regime != crate::report::Regime::Periodic {
         return;
     }
-    let guess = report.poincare[(points - 1) * n..points * n].to_vec();
-    let mut orbit = match shooting.refine(model, 0.0, &guess, p as usize) {
-        Ok(o) => o,
-        Err(e) => {
-            add_note(report, format!("orbit not refined: {e}"));
-            return;
+    if let Some(orbit) = RecordOrbit::check(shooting, model, report) {
+        orbit.apply(report);
+    }
+}
+
+/// The orbit of a periodic record, refined by shooting: what [`verify_periodic`] finds, kept
+/// apart from the report so that the analysis can refine the orbit before the label (and take
+/// λ from its multipliers, [`RecordOrbit::exponents`]) and write it into the report after.
+#[derive(Debug, Clone)]
+pub struct RecordOrbit {
+    /// The period the record showed.
+    recorded: u32,
+    /// The refinement (the `q`-orbit where the period was revised), or why there is none.
+    orbit: Result<Orbit, OrbitError>,
+    /// Whether the period was revised to the refined orbit's minimal one.
+    revised: bool,
+    /// Distance of the refined orbit from the recorded point (relative, max norm).
+    away: f64,
+    /// Integration counters of the refinements (both, where the period was revised).
+    stats: Stats,
+}
+
+impl RecordOrbit {
+    /// Refine the orbit of `report`'s record: a period `p ≤` [`MAX_PERIOD`] and Poincaré points
+    /// (at τ = kT from τ = 0) are needed, else `None`. The report is not changed.
+    pub fn check<M: Model + ?Sized>(
+        shooting: &mut Shooting,
+        model: &M,
+        report: &crate::report::PointReport,
+    ) -> Option<RecordOrbit> {
+        let p = report.period?;
+        let n = report.dim;
+        let points = report.poincare.len() / n.max(1);
+        if points == 0 || p as usize > MAX_PERIOD {
+            return None;
         }
-    };
-    if orbit.converged() {
-        if let Some(q) = minimal_period(&orbit) {
-            if let Ok(o) = shooting.refine(model, 0.0, orbit.point(0), q) {
-                if o.converged() {
-                    add_note(
-                        report,
-                        format!("period {p} revised to {q}: the refined orbit repeats after {q}"),
-                    );
-                    report.period = Some(q as u32);
-                    orbit = o;
+        let guess = &report.poincare[(points - 1) * n..points * n];
+        let mut orbit = match shooting.refine(model, 0.0, guess, p as usize) {
+            Ok(o) => o,
+            Err(e) => {
+                return Some(RecordOrbit {
+                    recorded: p,
+                    orbit: Err(e),
+                    revised: false,
+                    away: f64::NAN,
+                    stats: Stats::default(),
+                })
+            }
+        };
+        let mut revised = false;
+        let mut stats = orbit.stats;
+        if orbit.converged() {
+            if let Some(q) = minimal_period(&orbit) {
+                if let Ok(o) = shooting.refine(model, 0.0, orbit.point(0), q) {
+                    stats += o.stats;
+                    if o.converged() {
+                        revised = true;
+                        orbit = o;
+                    }
                 }
             }
         }
+        let away = guess
+            .iter()
+            .zip(orbit.point(0))
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+            / scale(guess);
+        Some(RecordOrbit {
+            recorded: p,
+            orbit: Ok(orbit),
+            revised,
+            away,
+            stats,
+        })
     }
-    let p = orbit.period;
-    report.orbit_residual = orbit.residual.is_finite().then_some(orbit.residual);
-    let max = orbit.max_multiplier();
-    report.floquet_max = max.is_finite().then_some(max);
-    let scale = scale(&guess);
-    let away = guess
-        .iter()
-        .zip(orbit.point(0))
-        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
-        / scale;
-    if !orbit.converged() {
-        add_note(
-            report,
-            format!(
-                "period {p} not confirmed: shooting {} (residual {:.1e})",
-                orbit.status.name(),
-                orbit.residual
-            ),
+
+    /// The integration counters of the refinement (both refinements where the period was
+    /// revised).
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// The refined orbit, if shooting ran.
+    pub fn orbit(&self) -> Option<&Orbit> {
+        self.orbit.as_ref().ok()
+    }
+
+    /// Whether the orbit confirms the record: converged, stable, and within
+    /// [`VERIFY_DISTANCE`] of the recorded point (a revised period included).
+    pub fn confirmed(&self) -> bool {
+        self.orbit()
+            .is_some_and(|o| o.stable() && self.away <= VERIFY_DISTANCE)
+    }
+
+    /// The orbit's first `k` Lyapunov exponents per unit τ, `ln |μ_i| / (p T)` (`μ_i` its
+    /// multipliers by decreasing modulus, `p T` its period), into `out`: exact for the orbit,
+    /// where a Benettin run only converges to them. `false` (and `out` cleared) unless the orbit
+    /// is confirmed and has `k` non-zero multipliers.
+    pub fn exponents(&self, k: usize, out: &mut Vec<f64>) -> bool {
+        out.clear();
+        let Some(o) = self.orbit().filter(|_| self.confirmed()) else {
+            return false;
+        };
+        let span = o.period as f64 * o.forcing_period;
+        out.extend(
+            o.multipliers
+                .iter()
+                .take(k)
+                .map(|&(re, im)| re.hypot(im).ln() / span),
         );
-    } else if !orbit.stable() {
-        add_note(
-            report,
-            format!("period {p} not confirmed: the refined orbit is unstable (max |μ| = {max:.4})"),
-        );
-    } else if away > VERIFY_DISTANCE {
-        add_note(
-            report,
-            format!(
-                "period {p} not confirmed: shooting converged to an orbit {away:.1e} (relative) \
-                 from the recorded one"
-            ),
-        );
+        let ok = out.len() == k && out.iter().all(|v| v.is_finite());
+        if !ok {
+            out.clear();
+        }
+        ok
+    }
+
+    /// Write the check into a periodic `report` (any other is left as it is, but marked
+    /// checked): `floquet_max`, `orbit_residual`, a revised period, and a note where the orbit
+    /// does not confirm the record (the rules of [`verify_periodic`]).
+    pub fn apply(self, report: &mut crate::report::PointReport) {
+        report.orbit_checked = true;
+        if report.regime != crate::report::Regime::Periodic {
+            return;
+        }
+        let orbit = match self.orbit {
+            Ok(o) => o,
+            Err(e) => {
+                add_note(report, format!("orbit not refined: {e}"));
+                return;
+            }
+        };
+        let p = orbit.period;
+        if self.revised {
+            add_note(
+                report,
+                format!(
+                    "period {} revised to {p}: the refined orbit repeats after {p}",
+                    self.recorded
+                ),
+            );
+            report.period = Some(p as u32);
+        }
+        report.orbit_residual = orbit.residual.is_finite().then_some(orbit.residual);
+        let max = orbit.max_multiplier();
+        report.floquet_max = max.is_finite().then_some(max);
+        if !orbit.converged() {
+            add_note(
+                report,
+                format!(
+                    "period {p} not confirmed: shooting {} (residual {:.1e})",
+                    orbit.status.name(),
+                    orbit.residual
+                ),
+            );
+        } else if !orbit.stable() {
+            add_note(
+                report,
+                format!(
+                    "period {p} not confirmed: the refined orbit is unstable (max |μ| = {max:.4})"
+                ),
+            );
+        } else if self.away > VERIFY_DISTANCE {
+            add_note(
+                report,
+                format!(
+                    "period {p} not confirmed: shooting converged to an orbit {:.1e} (relative) \
+                     from the recorded one",
+                    self.away
+                ),
+            );
+        }
     }
 }
 

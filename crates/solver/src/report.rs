@@ -136,6 +136,9 @@ pub struct PointReport {
     /// the relative residual of the refined orbit. `None` when not refined.
     pub floquet_max: Option<f64>,
     pub orbit_residual: Option<f64>,
+    /// Whether the orbit check ran on this report already (in the analysis, see
+    /// [`crate::classify::OrbitCheck`]), so [`crate::orbit::verify_periodic`] leaves it alone.
+    pub orbit_checked: bool,
 }
 
 impl PointReport {
@@ -174,6 +177,7 @@ impl PointReport {
             note: None,
             floquet_max: None,
             orbit_residual: None,
+            orbit_checked: false,
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover, OrbitCheck};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::lyapunov::{lyapunov_spectrum, LyapunovSettings};
 use gearsweep_solver::model::bevel::BevelGear;
@@ -854,11 +854,16 @@ fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
         assert_eq!(b(&handed[0]), b(&r.handover), "{name}");
     };
 
-    // Period 1: handed over after transient and record, before the Lyapunov run.
+    // Period 1: handed over after transient and record, before the Lyapunov run (λ from the
+    // Benettin run: `OrbitCheck::Verify`).
     let mut params = BevelParams::paper();
     params.omega_h = 1.5;
     let m = Counting::new(BevelGear::new(&params).unwrap());
-    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &settings, &[0.0; 14]);
+    let benettin = AnalysisSettings {
+        orbit_check: OrbitCheck::Verify,
+        ..settings
+    };
+    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &benettin, &[0.0; 14]);
     assert_eq!((r.regime, r.period), (Regime::Periodic, Some(1)));
     same(&r, &handed, "period 1");
     assert!(provisional.is_empty());
@@ -869,6 +874,18 @@ fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
         total - at > total / 3,
         "handed over after {at} of {total} evaluations"
     );
+    // With λ from the orbit's multipliers (the default) the hand-over comes at the same
+    // evaluation, and only the orbit's refinement follows it: no Benettin run.
+    let (r2, handed2, _, at2, total2) = analyse_handing_over(&m, &settings, &[0.0; 14]);
+    same(&r2, &handed2, "period 1, λ from the orbit");
+    assert_eq!(at2, at, "the same hand-over");
+    assert_eq!(r2.lyapunov_error, 0.0, "λ from the multipliers");
+    eprintln!(
+        "period 1, λ from the orbit: {} evaluations after the hand-over, against {}",
+        total2 - at2,
+        total - at
+    );
+    assert!(total2 - at2 < (total - at) / 4);
 
     // Chaos (Duffing γ = 0.5): provisional at the first record's end, confirmed once λ > 0.
     let m = Counting::new(Duffing::jordan_smith(0.5));

@@ -5,7 +5,7 @@
 use gearsweep_solver::batch::{
     LaneAnalyzer, LaneCounters, Offer, PlainLanes, PointSource, LANES, POINTS,
 };
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, OrbitCheck};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::BevelParams;
@@ -173,6 +173,50 @@ fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
     let regimes: std::collections::BTreeSet<_> =
         want.iter().map(|r| format!("{:?}", r.regime)).collect();
     assert!(regimes.len() >= 2, "regimes {regimes:?}");
+    // Periodic points took λ from their orbit's multipliers (no Benettin run), the others
+    // from the Benettin run.
+    let from_orbit = want.iter().filter(|r| r.lyapunov_error == 0.0).count();
+    let periodic = want.iter().filter(|r| r.regime == Regime::Periodic).count();
+    assert!(
+        from_orbit > 0 && from_orbit < want.len(),
+        "{from_orbit} from orbits"
+    );
+    assert!(want.iter().all(|r| r.orbit_checked));
+    eprintln!("{from_orbit} of {periodic} periodic points took λ from the orbit");
+}
+
+/// With the orbit check but λ from the Benettin run at every point (`OrbitCheck::Verify`), and
+/// with no orbit check (`OrbitCheck::Off`), the batched reports equal the scalar ones too.
+#[test]
+fn every_orbit_check_gives_the_scalar_reports() {
+    let (settings, integration) = quick();
+    let points: Vec<_> = (0..LANES + 3)
+        .map(|i| {
+            let w = 1.5 + i as f64 / (LANES + 2) as f64;
+            (paper_at(w), vec![0.0; 14])
+        })
+        .collect();
+    for check in [OrbitCheck::Verify, OrbitCheck::Off] {
+        let settings = AnalysisSettings {
+            orbit_check: check,
+            ..settings
+        };
+        let want = scalar_reports(&points, &settings, &integration);
+        let (got, slots, _) = batched_reports(&points, &settings, &integration);
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(text(g), text(w), "{check:?}: point {i} (slot {})", slots[i]);
+        }
+        assert!(want
+            .iter()
+            .all(|r| r.lyapunov_error > 0.0 || r.lyapunov_error.is_nan()));
+        let checked = want.iter().filter(|r| r.orbit_checked).count();
+        let periodic = want.iter().filter(|r| r.regime == Regime::Periodic).count();
+        assert!(periodic > 0);
+        match check {
+            OrbitCheck::Off => assert_eq!(checked, 0),
+            _ => assert_eq!(checked, want.len()),
+        }
+    }
 }
 
 /// Points the batch cannot take (the dead-zone backlash has switching events; a different
@@ -260,6 +304,13 @@ fn without_lyapunov_exponents_the_reports_equal_the_scalar_ones() {
 fn points_queue_for_lanes_and_return_to_the_plain_batch() {
     let (settings, mut integration) = quick();
     integration.max_steps = 400;
+    // Every point through the variational batch, and counters that are lane steps only (the
+    // orbit check's shooting, scalar, would add its own): no orbit check here; the tests above
+    // cover it.
+    let settings = AnalysisSettings {
+        orbit_check: OrbitCheck::Off,
+        ..settings
+    };
     let mut points: Vec<_> = (0..44)
         .map(|k| (paper_at(0.95 + 0.04 * k as f64), vec![0.0; 14]))
         .collect();

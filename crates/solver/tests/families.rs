@@ -2,7 +2,7 @@
 //! located at the method's order, its parameters validated by name, the finite-difference
 //! fallback against the analytic Jacobian, and the frozen-side Jacobian on a kinked model.
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, OrbitCheck};
 use gearsweep_solver::integrate::{AnyStepper, Settings, Stepper};
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::family::{builtin, BevelFamily, Built, Family, Params};
@@ -344,10 +344,14 @@ fn labels_and_exponents_per_period_do_not_depend_on_the_time_unit() {
         );
         // The two runs take different steps (the slow copy's velocities are 300× smaller
         // against the same absolute tolerance), so the finite-time estimates agree to their
-        // errors, not to the last digit.
-        assert!((l1 - l2).abs() < 3.0 * (e1 + e2), "λT {l1} vs {l2}");
-        // Both bands are at least the floor per period; above it they are 3 errors wide.
-        assert!(b1 >= settings.lyapunov_floor && b2 >= settings.lyapunov_floor);
+        // errors, not to the last digit; exponents from a periodic orbit's multipliers (error
+        // 0) agree to the shooting's accuracy.
+        let exact = 1e-9 * l1.abs();
+        assert!((l1 - l2).abs() < 3.0 * (e1 + e2) + exact, "λT {l1} vs {l2}");
+        // Both bands are at least the floor per period (to the rounding of floor / T · T);
+        // above it they are 3 errors wide.
+        let floor = settings.lyapunov_floor * (1.0 - 1e-12);
+        assert!(b1 >= floor && b2 >= floor, "{b1} {b2}");
         if r1.regime == Regime::Chaotic {
             assert!(l2 > b2, "the slow copy is chaotic beyond its band");
         } else {
@@ -438,7 +442,11 @@ fn frozen_side_jacobian_saves_steps_on_a_kinked_model() {
         "kahraman-singh-1990",
         &[("omega_h", 1.8), ("zeta", 0.025)],
     );
-    let settings = AnalysisSettings::default();
+    // The Benettin runs are what is compared (λ from the orbit would skip them).
+    let settings = AnalysisSettings {
+        orbit_check: OrbitCheck::Verify,
+        ..AnalysisSettings::default()
+    };
     let mut a = Analyzer::new(&settings, &Settings::default(), 2, 2).unwrap();
     let frozen = a.analyze(b.model(), &[0.0, 0.0]);
     let ignored = a.analyze(&SidesIgnored(b.model()), &[0.0, 0.0]);

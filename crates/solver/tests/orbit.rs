@@ -3,7 +3,7 @@
 //! analytic multipliers of linear systems, the Mathieu equation's first instability tongue
 //! (DLMF §28.6), and the brute-force attractor of the same point.
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, OrbitCheck};
 use gearsweep_solver::integrate::{AnyStepper, Settings, Stepper, StopReason};
 use gearsweep_solver::model::bevel::{BevelGear, DIM, XN};
 use gearsweep_solver::model::params::{Backlash, BevelParams};
@@ -452,7 +452,11 @@ fn stable_orbit_in_the_chaotic_range_attracts_a_perturbed_start() {
 #[test]
 fn verified_labels_confirm_revise_or_flag() {
     use gearsweep_solver::orbit::verify_periodic_bevel;
-    let settings = AnalysisSettings::default();
+    // The check applied to the reports afterwards, so the analysis does not check them itself.
+    let settings = AnalysisSettings {
+        orbit_check: OrbitCheck::Off,
+        ..AnalysisSettings::default()
+    };
     for (omega, p) in [(1.5, 1), (1.96, 8)] {
         let g = gear("paper", omega);
         let mut a = Analyzer::new(&settings, &Settings::default(), DIM, g.n_events()).unwrap();
@@ -468,6 +472,7 @@ fn verified_labels_confirm_revise_or_flag() {
             let mut wrong = r.clone();
             wrong.period = Some(2);
             wrong.floquet_max = None;
+            wrong.orbit_checked = false;
             verify_periodic_bevel(&mut sh, &g, &mut wrong);
             assert_eq!(wrong.period, Some(1), "{:?}", wrong.note);
             assert!(wrong.note.as_deref().unwrap().contains("revised to 1"));
@@ -531,4 +536,168 @@ fn near_a_doubling_the_verified_period_is_p() {
     report.poincare = record;
     gearsweep_solver::orbit::verify_periodic(&mut sh, &m, &mut report);
     assert_eq!(report.period, Some(1), "{:?}", report.note);
+}
+
+/// A report's text without its integration counters (which differ by the work skipped or
+/// added) and with the orbit check marked done, so reports of different settings compare.
+fn without_stats(r: &gearsweep_solver::report::PointReport) -> String {
+    let mut r = r.clone();
+    r.stats = Default::default();
+    r.orbit_checked = true;
+    format!("{r:?}")
+}
+
+/// The analysis's own orbit check (`OrbitCheck::Verify`) gives the report the check after the
+/// analysis gives (`OrbitCheck::Off` and `verify_periodic`), bit for bit, at period 1, at the
+/// period-8 point, the quasi-periodic and the chaotic one; its counters add the shooting's.
+#[test]
+fn the_check_inside_the_analysis_is_the_check_after_it() {
+    use gearsweep_solver::orbit::verify_periodic;
+    let with = |check| AnalysisSettings {
+        orbit_check: check,
+        ..AnalysisSettings::default()
+    };
+    let (off, verify) = (with(OrbitCheck::Off), with(OrbitCheck::Verify));
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, 0).unwrap();
+    for omega in [1.5, 1.96, 2.2, 2.5] {
+        let g = gear("paper", omega);
+        let mut a = Analyzer::new(&off, &Settings::default(), DIM, 0).unwrap();
+        let mut after = a.analyze(&g, &[0.0; DIM]);
+        assert!(!after.orbit_checked);
+        verify_periodic(&mut sh, &g, &mut after);
+        let mut b = Analyzer::new(&verify, &Settings::default(), DIM, 0).unwrap();
+        let inside = b.analyze(&g, &[0.0; DIM]);
+        assert!(inside.orbit_checked);
+        assert_eq!(
+            without_stats(&inside),
+            without_stats(&after),
+            "ω_h = {omega}"
+        );
+        if after.regime == Regime::Periodic {
+            assert!(
+                inside.stats.rhs_evals > after.stats.rhs_evals,
+                "ω_h = {omega}"
+            );
+        }
+        // Checking again changes nothing.
+        let mut again = inside.clone();
+        verify_periodic(&mut sh, &g, &mut again);
+        assert_eq!(format!("{again:?}"), format!("{inside:?}"));
+    }
+}
+
+/// λ from a periodic orbit's Floquet multipliers (`OrbitCheck::Exponents`, the default) against
+/// the second method, Benettin's: at the paper's period-1 point (ω_h = 1.5), its period-8 point
+/// (1.96) and the two-well Duffing oscillator's period-1 orbit (γ = 0.20), the Benettin
+/// estimate converges to `ln max|μ| / (pT)` as its run lengthens: its deviation falls at least
+/// 4× from a run of 320 periods to one of 2,560 (a finite-time bias ~ 1/N), to below 2 % of λ.
+/// Everything else in the report (label, period, orbit, hand-over) is the Benettin analysis's,
+/// and the Benettin run is skipped.
+#[test]
+fn periodic_exponents_from_the_multipliers_agree_with_benettin_runs() {
+    let exponents = AnalysisSettings::default();
+    assert_eq!(exponents.orbit_check, OrbitCheck::Exponents);
+    let benettin = |block_periods| AnalysisSettings {
+        orbit_check: OrbitCheck::Verify,
+        lyapunov_block_periods: block_periods,
+        ..AnalysisSettings::default()
+    };
+    let check = |name: &str, m: &dyn Model, y0: &[f64], p: u32| {
+        let (dim, events) = (m.dim(), m.n_events());
+        let run = |s: &AnalysisSettings| {
+            let mut a = Analyzer::new(s, &Settings::default(), dim, events).unwrap();
+            a.analyze(m, y0)
+        };
+        let exact = run(&exponents);
+        let short = run(&benettin(32));
+        let long = run(&benettin(256));
+        assert_eq!(
+            (exact.regime, exact.period),
+            (Regime::Periodic, Some(p)),
+            "{name}"
+        );
+        // The exponent is the multipliers' (an identity) and exact: no error bar.
+        let t = exact.section_period;
+        let from_mu = exact.floquet_max.unwrap().ln() / (p as f64 * t);
+        assert!(
+            (exact.lyapunov_max - from_mu).abs() <= 1e-14 * from_mu.abs(),
+            "{name}"
+        );
+        assert_eq!(exact.lyapunov_error, 0.0, "{name}");
+        assert!(exact.lyapunov_max < 0.0, "{name}");
+        let (d_short, d_long) = (
+            (short.lyapunov_max - exact.lyapunov_max).abs(),
+            (long.lyapunov_max - exact.lyapunov_max).abs(),
+        );
+        eprintln!(
+            "{name}: λ = {:.6e} from μ; Benettin {:.6e} ± {:.1e} over 320 periods (off by {:.1e}), \
+             {:.6e} ± {:.1e} over 2,560 (off by {:.1e}); evaluations {} against {}",
+            exact.lyapunov_max,
+            short.lyapunov_max,
+            short.lyapunov_error,
+            d_short,
+            long.lyapunov_max,
+            long.lyapunov_error,
+            d_long,
+            exact.stats.rhs_evals,
+            short.stats.rhs_evals
+        );
+        assert!(
+            d_long < 0.02 * exact.lyapunov_max.abs(),
+            "{name}: off by {d_long:e}"
+        );
+        assert!(
+            d_long * 4.0 < d_short.max(1e-3 * exact.lyapunov_max.abs()),
+            "{name}"
+        );
+        // The rest of the report is the Benettin analysis's; the Benettin run is skipped.
+        let masked = |r: &gearsweep_solver::report::PointReport| {
+            let mut r = r.clone();
+            r.lyapunov_max = 0.0;
+            r.lyapunov_error = 0.0;
+            r.lyapunov_band = 0.0;
+            without_stats(&r)
+        };
+        assert_eq!(masked(&exact), masked(&short), "{name}");
+        assert!(exact.stats.rhs_evals < short.stats.rhs_evals, "{name}");
+    };
+    check("ω_h = 1.5", &gear("paper", 1.5), &[0.0; DIM], 1);
+    check("ω_h = 1.96", &gear("paper", 1.96), &[0.0; DIM], 8);
+    check(
+        "Duffing γ = 0.20",
+        &Duffing::jordan_smith(0.20),
+        &[1.0, 0.0],
+        1,
+    );
+}
+
+/// A record the orbit does not confirm keeps the Benettin exponent: the chaotic point at
+/// ω_h = 2.5 read as period 1 refines to the stable period-1 orbit far from the record, so
+/// `RecordOrbit` gives no exponents.
+#[test]
+fn an_orbit_that_does_not_confirm_the_record_gives_no_exponents() {
+    use gearsweep_solver::orbit::RecordOrbit;
+    let g = gear("paper", 2.5);
+    let mut a = Analyzer::new(&AnalysisSettings::default(), &Settings::default(), DIM, 0).unwrap();
+    let mut r = a.analyze(&g, &[0.0; DIM]);
+    assert_eq!(r.regime, Regime::Chaotic);
+    assert!(r.lyapunov_error > 0.0, "a Benettin exponent");
+    r.period = Some(1);
+    let mut sh = Shooting::new(&OrbitSettings::default(), DIM, 0).unwrap();
+    let orbit = RecordOrbit::check(&mut sh, &g, &r).expect("a period to refine");
+    assert!(
+        orbit.orbit().is_some_and(|o| o.stable()),
+        "a stable orbit elsewhere"
+    );
+    assert!(!orbit.confirmed());
+    let mut out = vec![1.0];
+    assert!(!orbit.exponents(1, &mut out) && out.is_empty());
+    // The first multiplier's exponent, where the record is the orbit's own (ω_h = 1.5).
+    let g = gear("paper", 1.5);
+    let r = a.analyze(&g, &[0.0; DIM]);
+    let orbit = RecordOrbit::check(&mut sh, &g, &r).unwrap();
+    assert!(orbit.confirmed());
+    assert!(orbit.exponents(3, &mut out) && out.len() == 3);
+    assert!(out[0] >= out[1] && out[1] >= out[2], "{out:?}");
+    assert_eq!(out[0], r.lyapunov_max);
 }

@@ -38,7 +38,7 @@ use gearsweep_solver::attractor::{
     Outcome, Via,
 };
 use gearsweep_solver::classify::Analyzer;
-use gearsweep_solver::orbit::{verify_periodic_built, OrbitSettings, Shooting};
+use gearsweep_solver::orbit::{OrbitSettings, Shooting};
 use gearsweep_solver::random::SplitMix64;
 use gearsweep_solver::report::{ContactLabel, Regime};
 
@@ -182,7 +182,6 @@ pub(crate) fn run(
                 let mut sh = Shooting::new(&OrbitSettings::default(), mdim, n_events)
                     .expect("default orbit settings are valid");
                 let mut r = a.analyze_built(&model, &plan.initial_state);
-                verify_periodic_built(&mut sh, &model, &mut r);
                 settle_by_shooting_built(&mut sh, &model, &mut r);
                 catalogue.identify(&r, usize::MAX);
                 let design = catalogue.attractors()[0].clone();

@@ -32,7 +32,7 @@ use gearsweep_solver::attractor::{
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::family::{Built, Params};
-use gearsweep_solver::orbit::{verify_periodic_built, OrbitSettings, Shooting};
+use gearsweep_solver::orbit::{OrbitSettings, Shooting};
 use gearsweep_solver::report::{PointReport, Regime};
 
 use crate::error::SweepError;
@@ -282,7 +282,6 @@ impl Workers for PoolWorkers<'_> {
                     },
                     |(analyzer, shooting), &i| {
                         let mut r = analyzer.analyze_built(self.model, &self.starts[i]);
-                        verify_periodic_built(shooting, self.model, &mut r);
                         settle_by_shooting_built(shooting, self.model, &mut r);
                         r
                     },

@@ -437,10 +437,9 @@ pub fn run(
                             gear.model().n_events(),
                         )
                         .map_err(|e| SweepError::Option(format!("{}: {e}", case.name)))?;
-                        let mut r = an.analyze_built(&gear, &plan.initial_state);
-                        // The label a sweep would write: periodic ones checked by shooting.
-                        crate::solver::OrbitCheck::default().verify(&gear, &mut r);
-                        r
+                        // The label a sweep would write: periodic ones checked by shooting
+                        // (the analysis's orbit check, `AnalysisSettings::orbit_check`).
+                        an.analyze_built(&gear, &plan.initial_state)
                     }
                 };
                 let failures = compare(

@@ -958,6 +958,7 @@ mod tests {
                 note: None,
                 floquet_max: None,
                 orbit_residual: None,
+                orbit_checked: false,
             })
         }
         fn reset(&mut self) {}

@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use gearsweep_solver::batch::{LaneAnalyzer, Offer, PlainLanes, PointSource, POINTS};
 use gearsweep_solver::classify::Handover;
 use gearsweep_solver::model::bevel::BevelGear;
-use gearsweep_solver::model::family::{BevelFamily, Built};
+use gearsweep_solver::model::family::BevelFamily;
 use gearsweep_solver::report::PointReport;
 
 use crate::chain::{run_chain, ChainRun};
@@ -30,7 +30,7 @@ use crate::error::SweepError;
 use crate::output::Status;
 use crate::plan::Plan;
 use crate::progress::Progress;
-use crate::solver::{AnalyzerSolver, OrbitCheck};
+use crate::solver::AnalyzerSolver;
 
 /// Test hook: the batch panics whenever it is handed a point whose ω_h has these bits
 /// (`u64::MAX`, a NaN no plan produces: never), to exercise the recovery in [`work`];
@@ -104,13 +104,11 @@ impl<'a> Queue<'a> {
 }
 
 /// A point of this worker in a slot: its chain (index into `Feeder::chains`), its index and
-/// issue in that chain, its model (for the orbit check of its report), and whether it has
-/// handed over already.
+/// issue in that chain, and whether it has handed over already.
 struct InFlight {
     chain: usize,
     k: usize,
     gen: u64,
-    model: Built,
     handed: bool,
 }
 
@@ -125,7 +123,6 @@ struct Feeder<'q, 'a> {
     /// The chains this worker has begun and not committed (`None`: a free entry).
     chains: Vec<Option<ChainRun<'a>>>,
     slots: Vec<Option<InFlight>>,
-    orbits: OrbitCheck,
     error: Option<SweepError>,
 }
 
@@ -213,7 +210,6 @@ impl PointSource for Feeder<'_, '_> {
                         chain: i,
                         k,
                         gen,
-                        model: Built::Bevel(gear.clone()),
                         handed: false,
                     });
                     return Offer::Point(Box::new(gear), y0);
@@ -258,11 +254,10 @@ impl PointSource for Feeder<'_, '_> {
         }
     }
 
-    fn finished(&mut self, slot: usize, mut report: PointReport) {
+    fn finished(&mut self, slot: usize, report: PointReport) {
         let Some(f) = self.slots[slot].take() else {
             return;
         };
-        self.orbits.verify(&f.model, &mut report);
         let Some(chain) = self.chains[f.chain].as_mut() else {
             return;
         };
@@ -289,7 +284,6 @@ pub(crate) fn work(queue: &Queue) -> Result<(), SweepError> {
         queue,
         chains: Vec::new(),
         slots: (0..POINTS).map(|_| None).collect(),
-        orbits: OrbitCheck::default(),
         error: None,
     };
     let mut analyzer = LaneAnalyzer::with_plain(&plan.analysis, &plan.integrator, queue.plain)

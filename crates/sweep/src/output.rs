@@ -13,7 +13,7 @@
 //! | `regime` | utf8, null | `periodic`, `quasi-periodic`, `chaotic`, `unbounded`, `unconverged`; null when not analysed |
 //! | `period` | u32, null | period in forcing periods when periodic |
 //! | `floquet_max`, `orbit_residual` | f64, null | for a periodic row, its orbit refined by shooting: the largest Floquet multiplier modulus (< 1: stable) and the relative residual (≤ 1e-10 when converged); a period that the orbit does not confirm says so in `note` |
-//! | `lyapunov_max`, `lyapunov_error` | f64, null | largest exponent per unit τ and its error; null when not computed |
+//! | `lyapunov_max`, `lyapunov_error` | f64, null | largest exponent per unit τ and its error; for a periodic row whose refined orbit confirms the record (`[analysis] orbit_check = "exponents"`, the default), `ln floquet_max / (period · T)` with error 0; null when not computed |
 //! | `lyapunov_band` | f64, null | half-width of the zero band that decided the label, per unit τ: `max(lyapunov_band · error, lyapunov_floor / T)`, the floor a bound on λ·T per forcing period T |
 //! | `transient_periods` | u32, null | forcing periods integrated before recording |
 //! | `settled` | bool, null | whether the stroboscopic sequence settled within the budget |

@@ -28,7 +28,7 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, OrbitCheck};
 use gearsweep_solver::continuation::{Continuation, ContinuationSettings};
 use gearsweep_solver::integrate::{Method, Settings};
 use gearsweep_solver::model::family::{BevelFamily, Params, PhysicalError, BEVEL};
@@ -1328,6 +1328,18 @@ impl Plan {
             &mut s.lyapunov_floor,
         )?;
         real(&a.bound, "bound", false, &mut s.bound)?;
+        let check = cx.word(
+            &a.orbit_check,
+            "analysis.orbit_check",
+            &["exponents", "verify", "off"],
+        )?;
+        if let Some(c) = check {
+            s.orbit_check = match c {
+                "verify" => OrbitCheck::Verify,
+                "off" => OrbitCheck::Off,
+                _ => OrbitCheck::Exponents,
+            };
+        }
         // The output has N_PEAKS peak columns: ask for at least that many lines.
         s.spectrum_peaks = s.spectrum_peaks.max(crate::output::N_PEAKS);
         // Confirming a period p needs at least 2p recorded periods.

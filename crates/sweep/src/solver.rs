@@ -2,8 +2,7 @@
 //! per-worker [`Analyzer`] (its scratch allocated once per worker, reused for every point).
 
 use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover};
-use gearsweep_solver::model::family::{Built, Params};
-use gearsweep_solver::orbit::{verify_periodic_built, OrbitSettings, Shooting};
+use gearsweep_solver::model::family::Params;
 use gearsweep_solver::report::PointReport;
 
 use crate::families::FamilyRef;
@@ -38,30 +37,6 @@ pub(crate) struct AnalyzerSolver {
     integrator: gearsweep_solver::integrate::Settings,
     /// The analyzer and the (dim, n_events) it was built for.
     analyzer: Option<(usize, usize, Analyzer)>,
-    orbits: OrbitCheck,
-}
-
-/// Periodic labels checked against their refined orbits (`floquet_max`, `orbit_residual`), the
-/// one place both the point-by-point and the batched path do it, after the analysis; its
-/// shooting scratch is kept per worker.
-#[derive(Default)]
-pub(crate) struct OrbitCheck {
-    /// The shooting scratch and the (dim, n_events) it was built for.
-    shooting: Option<(usize, usize, Shooting)>,
-}
-
-impl OrbitCheck {
-    pub(crate) fn verify(&mut self, model: &Built, report: &mut PointReport) {
-        let (dim, n_events) = (model.model().dim(), model.model().n_events());
-        if !matches!(&self.shooting, Some((d, e, _)) if (*d, *e) == (dim, n_events)) {
-            match Shooting::new(&OrbitSettings::default(), dim, n_events) {
-                Ok(s) => self.shooting = Some((dim, n_events, s)),
-                Err(_) => return,
-            }
-        }
-        let (_, _, shooting) = self.shooting.as_mut().expect("built above");
-        verify_periodic_built(shooting, model, report);
-    }
 }
 
 impl AnalyzerSolver {
@@ -71,7 +46,6 @@ impl AnalyzerSolver {
             settings: plan.analysis,
             integrator: plan.integrator,
             analyzer: None,
-            orbits: OrbitCheck::default(),
         }
     }
 }
@@ -99,13 +73,12 @@ impl PointSolver for AnalyzerSolver {
             self.analyzer = Some((dim, n_events, a));
         }
         let (_, _, analyzer) = self.analyzer.as_mut().expect("built above");
-        let mut report = analyzer.analyze_built_with(&model, y0, handover);
-        self.orbits.verify(&model, &mut report);
-        Ok(report)
+        // Periodic labels come back checked against their refined orbits (the analysis's orbit
+        // check, `AnalysisSettings::orbit_check`), in this path and the batched one alike.
+        Ok(analyzer.analyze_built_with(&model, y0, handover))
     }
 
     fn reset(&mut self) {
         self.analyzer = None;
-        self.orbits = OrbitCheck::default();
     }
 }

@@ -191,6 +191,10 @@ pub struct AnalysisSection {
     pub lyapunov_band: Option<Spanned<f64>>,
     pub lyapunov_floor: Option<Spanned<f64>>,
     pub bound: Option<Spanned<f64>>,
+    /// What a periodic record's orbit is used for: `exponents` (default: refined by shooting,
+    /// the label backed by it, λ from its multipliers where it confirms the record), `verify`
+    /// (the same check, λ from the Benettin run at every point), `off` (no shooting).
+    pub orbit_check: Option<Spanned<String>>,
 }
 
 /// `[integrator]`.

@@ -138,6 +138,23 @@ fn multistart_states_are_seeded_and_start_zero_is_the_initial_state() {
     assert_ne!(a, other.start_state(1, Branch::Start(2)));
 }
 
+/// `[analysis] orbit_check` chooses the analysis's orbit check, `exponents` by default.
+#[test]
+fn orbit_check_is_read_from_the_spec() {
+    use gearsweep_solver::classify::OrbitCheck;
+    let plan = check(AXIS).unwrap();
+    assert_eq!(plan.analysis.orbit_check, OrbitCheck::Exponents);
+    for (word, want) in [
+        ("exponents", OrbitCheck::Exponents),
+        ("verify", OrbitCheck::Verify),
+        ("off", OrbitCheck::Off),
+    ] {
+        let plan = check(&format!("{AXIS}[analysis]\norbit_check = \"{word}\"\n")).unwrap();
+        assert_eq!(plan.analysis.orbit_check, want, "{word}");
+        assert_eq!(want.name(), word);
+    }
+}
+
 #[test]
 fn logspace_and_values() {
     let p = check("[[axis]]\nname = \"zeta_h\"\nlogspace = [0.01, 1.0, 3]\n").unwrap();
@@ -214,6 +231,12 @@ fn bad_specs_name_the_field_and_line() {
             format!("{AXIS}[integrator]\nmethod = \"euler\"\n"),
             "integrator.method",
             &["dop853", "rk4", "bdf"],
+            Some(5),
+        ),
+        (
+            format!("{AXIS}[analysis]\norbit_check = \"floquet\"\n"),
+            "analysis.orbit_check",
+            &["floquet", "exponents", "verify", "off"],
             Some(5),
         ),
         (

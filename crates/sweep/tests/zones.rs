@@ -56,6 +56,7 @@ fn report(regime: Regime, period: Option<u32>, contact: Option<ContactLabel>) ->
         note: None,
         floquet_max: None,
         orbit_residual: None,
+        orbit_checked: false,
     }
 }
 
