@@ -433,12 +433,21 @@ fn print_label(r: &PointReport, t: f64) {
     if let Some(n) = &r.note {
         println!("note:       {n}");
     }
-    println!(
-        "λ_max:      {:.5} ± {:.5} per unit τ ({:.5} per forcing period)",
-        r.lyapunov_max,
-        r.lyapunov_error,
-        r.lyapunov_max * t
-    );
+    // An error of exactly 0 marks λ from the refined orbit's multipliers (no Benettin run).
+    if r.lyapunov_error == 0.0 && r.floquet_max.is_some() {
+        println!(
+            "λ_max:      {:.5} per unit τ ({:.5} per forcing period), ln max |μ| / (period · T)",
+            r.lyapunov_max,
+            r.lyapunov_max * t
+        );
+    } else {
+        println!(
+            "λ_max:      {:.5} ± {:.5} per unit τ ({:.5} per forcing period)",
+            r.lyapunov_max,
+            r.lyapunov_error,
+            r.lyapunov_max * t
+        );
+    }
 }
 
 /// The contact shares, for models with a mesh.

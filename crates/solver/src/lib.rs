@@ -13,8 +13,9 @@
 //! - [`integrate`] holds the integrators behind one [`integrate::Stepper`] trait: DOP853 (the
 //!   default), RK4, BDF; [`section::Strobe`] samples a run once per forcing period.
 //! - [`classify::Analyzer`] runs the whole analysis of one point (transient, record, period,
-//!   Lyapunov exponent, spectrum, contact) and returns a [`report::PointReport`] with its label.
-//!   It owns all its scratch: build one per thread and reuse it.
+//!   the orbit check of a periodic record by shooting, Lyapunov exponent, spectrum, contact)
+//!   and returns a [`report::PointReport`] with its label. It owns all its scratch: build one
+//!   per thread and reuse it.
 //! - [`batch::LaneAnalyzer`] does the same for 8 points at once, one per SIMD lane, with the same
 //!   numbers.
 //! - [`attractor::Catalogue`] tells coexisting attractors apart, [`attractor::Labeller`] (and
@@ -36,8 +37,12 @@
 //! let integration = Settings { rtol: 1e-8, atol: 1e-8, ..Settings::default() };
 //! let mut analyzer = Analyzer::new(&settings, &integration, gear.dim(), gear.n_events()).unwrap();
 //! let report = analyzer.analyze(&gear, &[0.0; 14]);
-//! // The paper's section 4: period-1 motion at ω_h = 1.5.
+//! // The paper's section 4: period-1 motion at ω_h = 1.5, backed by its refined orbit, whose
+//! // largest Floquet multiplier gives λ exactly.
 //! assert_eq!((report.regime, report.period), (Regime::Periodic, Some(1)));
+//! let mu = report.floquet_max.unwrap();
+//! assert!(mu < 1.0 && report.lyapunov_error == 0.0);
+//! assert!((report.lyapunov_max - mu.ln() / report.section_period).abs() < 1e-15);
 //! ```
 pub mod attractor;
 pub mod batch;
