@@ -3,7 +3,8 @@
 # chains) and its one-direction form (`directions = "up"`, one chain), each on 1 and 2 threads,
 # with two builds run alternately (so both see the same machine load), REPS times each; the
 # median wall time of each, and the new build's work and critical path (from its summary).
-# The same bytes are checked (cmp) between every run of a configuration.
+# The same bytes are checked (cmp) between every run of a configuration. Last, the hand-over
+# rule: `handover = "final"` (the default) against `"transient"`, new build only.
 #
 #   scripts/bench-continuation.sh OLD_BINARY NEW_BINARY [REPS]
 #
@@ -57,3 +58,34 @@ printf 'rates, 2 threads: continuation %s rows in %.2f s (%.1f rows/s), independ
   "$rows_c" "$tc" "$(echo "$rows_c / $tc" | bc -l)" "$rows_i" "$ti" "$(echo "$rows_i / $ti" | bc -l)" \
   "$(grep -q 'SIMD-lane' "$tmp/i.summary" && echo ', in SIMD-lane batches')" \
   "$(echo "($rows_c / $tc) / ($rows_i / $ti)" | bc -l)"
+
+# The hand-over rule (`[analysis] handover`), new build only, alternating: the default `final`
+# (MODEL.md: the end of the predecessor's record) against `transient` (the end of its
+# transient, handed over before the record), for both specs on 1 and 2 threads, and the
+# continuation's rows per second under `transient` against the independent sweep above.
+for spec in paper up; do
+  base=sweeps/paper.toml; [ "$spec" = up ] && base="$tmp/up.toml"
+  sed 's/^\[analysis\]$/[analysis]\nhandover = "transient"/' "$base" > "$tmp/$spec-transient.toml"
+  grep -q '^handover = "transient"' "$tmp/$spec-transient.toml"
+  for threads in 1 2; do
+    : > "$tmp/final.t"; : > "$tmp/transient.t"
+    for r in $(seq "$reps"); do
+      for rule in final transient; do
+        spec_file=$base; [ "$rule" = transient ] && spec_file="$tmp/$spec-transient.toml"
+        t0=$(now)
+        "$new" run "$spec_file" --threads "$threads" --quiet --out "$tmp/$rule" > "$tmp/$rule.summary"
+        echo "$(now) - $t0" | bc -l >> "$tmp/$rule.t"
+      done
+    done
+    tf=$(median < "$tmp/final.t"); tt=$(median < "$tmp/transient.t")
+    echo "$tt" > "$tmp/$spec-$threads.transient"
+    printf '%-6s %s thread(s): handover final %.2f s, transient %.2f s, final/transient %.2f; transient %s\n' \
+      "$spec" "$threads" "$tf" "$tt" "$(echo "$tf / $tt" | bc -l)" \
+      "$(grep '^work' "$tmp/transient.summary" || echo '(no work line)')"
+  done
+  printf '%-6s handover transient: 2 threads %.2fx faster than 1\n' "$spec" \
+    "$(echo "$(cat "$tmp/$spec-1.transient") / $(cat "$tmp/$spec-2.transient")" | bc -l)"
+done
+tt=$(cat "$tmp/paper-2.transient")
+printf 'rates, 2 threads, handover transient: continuation %.1f rows/s against independent %.1f points/s, ratio %.2f\n' \
+  "$(echo "$rows_c / $tt" | bc -l)" "$(echo "$rows_i / $ti" | bc -l)" "$(echo "($rows_c / $tt) / ($rows_i / $ti)" | bc -l)"

@@ -5,10 +5,20 @@
 
 For each branch it prints the first row whose numbers differ, the row before it (whose
 hand-over is where two builds' chains part), and every row whose regime, period or contact
-label differs. A point whose transient was retried (the record showed no period while λ < 0,
-so the analysis went on waiting for a repeat) is marked `retried`: its transient_periods is
-then no multiple of TRANSIENT_BLOCK (default 100, the shipped specs' value). Used to check a
-change of the continuation hand-over rule (README, "Continuation on every core").
+label differs, with what tells apart "the same attractor, labelled otherwise" from "another
+attractor": λ in units of its zero band (λ / band; the label chaotic or quasi-periodic turns
+on |λ| ≷ band), the RMS and range of x_n (the set's size and place), and the label of the
+chain's previous point in both runs (what the point started from). A row is marked
+
+  same set      x_n's RMS within 2 % and its range within 0.05 of the old run's: the chain is
+                on the same attractor and only its label differs (a λ near its band, or a long
+                period or slow transient the record sees otherwise);
+  other set     anything else: the chain left the old run's attractor.
+
+A point whose transient was retried (the record showed no period while λ < 0, so the analysis
+went on waiting for a repeat) is marked `retried`: its transient_periods is then no multiple
+of TRANSIENT_BLOCK (default 100, the shipped specs' value). Used to check a change of the
+continuation hand-over rule (README, "Continuation on every core").
 """
 import sys
 
@@ -35,13 +45,30 @@ def retried(r):
     return r["transient_periods"] is not None and r["transient_periods"] % block != 0
 
 
-def show(r):
+def label(r):
     p = f" {r['period']}" if r["period"] is not None else ""
+    return f"{r['regime']}{p}"
+
+
+def show(r):
     flag = " retried" if retried(r) else ""
-    return f"{r['regime']}{p} ({r['contact_label']}, {r['status']}{flag})"
+    band = r["lyapunov_band"]
+    lam = f", λ/band {r['lyapunov_max'] / band:+.2f}" if band and r["lyapunov_max"] == r["lyapunov_max"] else ""
+    return f"{label(r)} ({r['contact_label']}, {r['status']}{flag}{lam}, rms {r['xn_rms']:.4f})"
+
+
+def same_set(a, b):
+    if None in (a["xn_rms"], b["xn_rms"]):
+        return False
+    return (
+        abs(a["xn_rms"] - b["xn_rms"]) <= 0.02 * abs(a["xn_rms"])
+        and abs(a["xn_min"] - b["xn_min"]) <= 0.05
+        and abs(a["xn_max"] - b["xn_max"]) <= 0.05
+    )
 
 
 labels = 0
+kinds = {"same set": 0, "other set": 0}
 first_diff = {}
 for i, (a, b) in enumerate(zip(old, new)):
     assert (a["point"], a["branch"]) == (b["point"], b["branch"])
@@ -50,8 +77,17 @@ for i, (a, b) in enumerate(zip(old, new)):
         first_diff[br] = i
     if (a["regime"], a["period"], a["contact_label"]) != (b["regime"], b["period"], b["contact_label"]):
         labels += 1
-        print(f"  label differs: {br} {axis} = {a[axis]:.6g}: {show(a)} -> {show(b)}")
-print(f"{len(old)} rows, {labels} with another label (regime, period or contact)")
+        kind = "same set" if same_set(a, b) else "other set"
+        kinds[kind] += 1
+        before = ""
+        if i > 0 and old[i - 1]["branch"] == br:
+            pa, pb = old[i - 1], new[i - 1]
+            before = f"; from {label(pa)} / {label(pb)}"
+        print(f"  {kind:9} {br} {axis} = {a[axis]:.6g}: {show(a)} -> {show(b)}{before}")
+print(
+    f"{len(old)} rows, {labels} with another label (regime, period or contact): "
+    f"{kinds['same set']} on the same set, {kinds['other set']} on another"
+)
 for br, i in first_diff.items():
     prev = old[i - 1] if i > 0 and old[i - 1]["branch"] == br else None
     before = f"after {axis} = {prev[axis]:.6g}: {show(prev)}" if prev else "at the branch's start"

@@ -65,8 +65,8 @@
 use std::collections::VecDeque;
 
 use crate::classify::{
-    apply_orbit, check_stretch, exponents_from_orbit, orbit_shooting, record_orbit, AnalysisError,
-    AnalysisSettings, Analyzer, Evidence, Failure,
+    apply_orbit, check_stretch, exponents_from_orbit, handover_state, orbit_shooting, record_orbit,
+    AnalysisError, AnalysisSettings, Analyzer, Evidence, Failure,
 };
 use crate::integrate::lanes::{Dop853Lanes, LaneSnapshot};
 use crate::integrate::{DenseOutput, Method, Settings, Stats, StopReason};
@@ -115,9 +115,9 @@ pub trait PointSource {
     fn next(&mut self, slot: usize) -> Offer;
     /// The point in `slot` has its final state for a successor (`None`: it has none, e.g. it
     /// blew up), before the rest of its analysis: the state [`PointReport::handover`] of its
-    /// report will carry. Called as soon as it is known, which for most points is the end of
-    /// the first record (see `Analyzer::analyze_with`); a point whose state is only known at
-    /// its end gets no call, only its report. The default ignores it.
+    /// report will carry. Called as soon as it is final, which for
+    /// most points is once the record is judged (see `Analyzer::analyze_with`); a point whose
+    /// state is only final at its end gets no call, only its report. The default ignores it.
     fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
         let _ = (slot, state);
     }
@@ -217,6 +217,8 @@ struct Slot {
     previous: Vec<f64>,
     current: Vec<f64>,
     joint: Vec<f64>,
+    /// The state at the end of the last transient (`PointReport::handover`).
+    transient_end: Vec<f64>,
     record: Vec<f64>,
     series: TimeSeries,
     short: Benettin,
@@ -468,6 +470,7 @@ impl<const P: usize> Lanes<P> {
                 previous: Vec::with_capacity(block),
                 current: Vec::with_capacity(block),
                 joint: Vec::with_capacity(2 * block),
+                transient_end: Vec::with_capacity(N),
                 record: Vec::with_capacity(s.record_periods as usize * N),
                 series: TimeSeries::new(N, s.samples_per_period as usize, &[MESH_X], &[])
                     .map_err(|_| AnalysisError::Settings("samples_per_period must be positive"))?,
@@ -830,18 +833,19 @@ impl<const P: usize> Lanes<P> {
                 }
                 let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
                 let slot = &mut self.slots[s];
-                if !slot.previous.is_empty()
+                let settled = !slot.previous.is_empty()
                     && evidence.blocks_agree(
                         &slot.previous,
                         &slot.current,
                         &mut slot.joint,
                         slot.periodic_only,
-                    )
-                {
-                    slot.report.settled = true;
-                    return self.begin_record(s, l);
-                }
-                if slot.used + block > st.max_transient_periods {
+                    );
+                if settled || slot.used + block > st.max_transient_periods {
+                    // As `Analyzer::analyze_with`: under `HandoverRule::TransientEnd` this is
+                    // what the next point of a continuation starts from.
+                    slot.report.settled = settled;
+                    slot.transient_end.clear();
+                    slot.transient_end.extend_from_slice(&self.y[..N]);
                     return self.begin_record(s, l);
                 }
                 std::mem::swap(&mut slot.previous, &mut slot.current);
@@ -869,12 +873,13 @@ impl<const P: usize> Lanes<P> {
                 if let Err(f) = outcome {
                     return self.fail(s, l, f);
                 }
-                // As `Analyzer::analyze_with`: the record's end is handed over unless the
-                // transient may still be retried.
+                // As `Analyzer::analyze_with`: the state is handed over unless the transient
+                // may still be retried.
                 let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
                 let slot = &mut self.slots[s];
                 if !evidence.may_retry(&slot.report, slot.used, slot.periodic_only) {
-                    slot.report.handover = slot.report.usable_final_state();
+                    slot.report.handover =
+                        handover_state(&self.settings, &slot.report, &slot.transient_end);
                     self.handed.push(s);
                 }
                 // The orbit check, as in `Analyzer::analyze_with`: the point stays in its plain
@@ -1176,6 +1181,10 @@ impl<const P: usize> Lanes<P> {
         let stats = self.main_stats(s);
         let slot = &mut self.slots[s];
         let mut report = std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
+        if report.handover.is_none() {
+            // Not retried: the state is final now.
+            report.handover = handover_state(&self.settings, &report, &slot.transient_end);
+        }
         report.stats = stats;
         report.stats += slot.lyapunov_stats;
         let orbit = slot.orbit.take();

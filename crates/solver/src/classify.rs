@@ -74,8 +74,11 @@ use crate::spectrum::{Spectrum, SpectrumError};
 /// A state handed to the next point of a continuation by [`Analyzer::analyze_with`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Handover<'a> {
-    /// The end of the first record of a point whose transient may still be retried: the next
-    /// point may start from it, to be redone if the [`Handover::Final`] that follows differs.
+    /// A state the next point may start from before it is final, to be redone if the
+    /// [`Handover::Final`] that follows differs. At most once per analysis: under
+    /// [`HandoverRule::Final`] the end of the first record of a point whose transient may
+    /// still be retried; under [`HandoverRule::TransientEnd`] the end of the first transient,
+    /// as soon as it has settled (revoked if the record fails or the transient is retried).
     Provisional(&'a [f64]),
     /// The state the next point starts from ([`PointReport::handover`]; `None`: no usable
     /// state). Exactly once per analysis, and last.
@@ -132,6 +135,37 @@ pub struct AnalysisSettings {
     /// What the analysis does with the orbit of a periodic record (default
     /// [`OrbitCheck::Exponents`]).
     pub orbit_check: OrbitCheck,
+    /// Which state a continuation's next point starts from (default
+    /// [`HandoverRule::Final`], the rule of MODEL.md).
+    pub handover: HandoverRule,
+}
+
+/// Which state of a point a continuation's next point starts from
+/// ([`PointReport::handover`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HandoverRule {
+    /// The point's final state: the end of its last record (MODEL.md: "Continuation sweeps
+    /// start each point from the previous point's final state"). Known once the record is
+    /// judged, so the next point waits for the transient and the record.
+    #[default]
+    Final,
+    /// The end of the point's last transient, where its last record begins: a state on the
+    /// attractor the record then measures, 128 periods (`record_periods`) earlier. Handed over
+    /// provisionally as soon as the transient has settled, so the next point of the chain runs
+    /// while this one records; the record's end is then not followed. Not MODEL.md's rule:
+    /// where the predecessor is chaotic or near the end of its branch the chain can land on
+    /// another of coexisting attractors (README, "Continuation on every core").
+    TransientEnd,
+}
+
+impl HandoverRule {
+    /// `final` or `transient`.
+    pub fn name(self) -> &'static str {
+        match self {
+            HandoverRule::Final => "final",
+            HandoverRule::TransientEnd => "transient",
+        }
+    }
 }
 
 /// The orbit check of the analysis: a settled record with a period `p` (of a forced model) has
@@ -189,6 +223,7 @@ impl Default for AnalysisSettings {
             bound: 1e6,
             unforced_interval: 1.0,
             orbit_check: OrbitCheck::Exponents,
+            handover: HandoverRule::Final,
         }
     }
 }
@@ -223,6 +258,9 @@ pub struct Analyzer {
     /// The longer run for inconclusive points (`lyapunov_extend`), and its start state.
     lyapunov_long: Option<Lyapunov>,
     long_start: Vec<f64>,
+    /// The state at the end of the last transient: what a continuation's next point starts
+    /// from (`PointReport::handover`).
+    transient_end: Vec<f64>,
     spectrum: Spectrum,
     series: Option<TimeSeries>,
     previous: Vec<f64>,
@@ -385,6 +423,7 @@ impl Analyzer {
             lyapunov,
             lyapunov_long,
             long_start: Vec::with_capacity(dim * (1 + s.lyapunov_exponents)),
+            transient_end: Vec::with_capacity(dim),
             spectrum: Spectrum::new(samples)?,
             series: None,
             previous: Vec::with_capacity(block),
@@ -450,12 +489,14 @@ impl Analyzer {
     }
 
     /// [`Analyzer::analyze`], handing `handover` the state the next point of a continuation
-    /// starts from ([`PointReport::handover`], the final state) as soon as it is known, as
-    /// [`Handover::Final`], exactly once, from this thread, before this returns. Where the
-    /// transient cannot be retried that is once the first record is judged, before the
-    /// Lyapunov run; where it may be (no period after an aperiodic settling), the end of the
-    /// first record comes first as [`Handover::Provisional`] and the final state once λ has
-    /// decided. So a chain can start its next point while this one finishes.
+    /// starts from ([`PointReport::handover`], by [`AnalysisSettings::handover`]) as soon as
+    /// it is known, as [`Handover::Final`], exactly once, from this thread, before this
+    /// returns: once the record is judged, before the Lyapunov run, where the transient cannot
+    /// be retried, and once λ has decided where it may be (no period after an aperiodic
+    /// settling). Before that a [`Handover::Provisional`] state may come: the first record's
+    /// end of a point that may be retried ([`HandoverRule::Final`]), or the first transient's
+    /// end as soon as it has settled ([`HandoverRule::TransientEnd`]). So a chain can start
+    /// its next point while this one finishes.
     pub fn analyze_with<M: Model + ?Sized>(
         &mut self,
         model: &M,
@@ -516,10 +557,22 @@ impl Analyzer {
         let mut used = 0u32;
         let mut periodic_only = false;
         let mut lyapunov_stats = Stats::default();
+        let early = self.settings.handover == HandoverRule::TransientEnd;
         loop {
             let outcome = self
                 .transient(model, &mut strobe, &mut used, periodic_only, &mut report)
-                .and_then(|()| self.record(model, &mut strobe, &mut report));
+                .and_then(|()| {
+                    // Under `HandoverRule::TransientEnd` this is the state a continuation's
+                    // next point starts from, unless the record fails or the transient is
+                    // retried: hand it over now, provisionally (once), so the next point can
+                    // start while this one records.
+                    self.transient_end.clear();
+                    self.transient_end.extend_from_slice(self.stepper.y());
+                    if early && !periodic_only {
+                        handover(Handover::Provisional(&self.transient_end));
+                    }
+                    self.record(model, &mut strobe, &mut report)
+                });
             if let Err(f) = outcome {
                 report.stats = self.stepper.stats();
                 report.stats += lyapunov_stats;
@@ -533,16 +586,15 @@ impl Analyzer {
                 return report;
             }
             // The record is judged. Unless the transient may still be retried (which only
-            // the Lyapunov run decides), its end is where the next point starts: hand it over,
-            // so the next point can start while this one measures λ.
+            // the Lyapunov run decides), the state the next point starts from is final: hand
+            // it over, so the next point can start while this one measures λ. Most points
+            // that may be retried are not (chaos, tori): the next point may start from their
+            // state already, provisionally, at the risk of being redone.
             let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
             if !post.may_retry(&report, used, periodic_only) {
-                report.handover = report.usable_final_state();
+                report.handover = handover_state(&self.settings, &report, &self.transient_end);
                 handover(Handover::Final(report.handover.as_deref()));
-            } else {
-                // (`may_retry` holds only before the retry.) Most such points are not
-                // retried (chaos, tori): the next point may start from here already, at the
-                // risk of being redone.
+            } else if !early {
                 handover(Handover::Provisional(&report.final_state));
             }
 
@@ -624,7 +676,7 @@ impl Analyzer {
             }
             if report.handover.is_none() {
                 // Not retried: the state is final now.
-                report.handover = report.usable_final_state();
+                report.handover = handover_state(&self.settings, &report, &self.transient_end);
                 handover(Handover::Final(report.handover.as_deref()));
             }
             report.stats = self.stepper.stats();
@@ -744,6 +796,23 @@ impl Analyzer {
     fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
         let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
         post.label(report, lyapunov_note)
+    }
+}
+
+/// What a continuation's next point starts from once a point's record is judged
+/// ([`PointReport::handover`], by [`AnalysisSettings::handover`]): its usable final state, or
+/// the state at the end of its last transient if finite. (A point that failed hands over its
+/// usable final state under either rule, `None` after a blow-up.)
+pub(crate) fn handover_state(
+    settings: &AnalysisSettings,
+    report: &PointReport,
+    transient_end: &[f64],
+) -> Option<Vec<f64>> {
+    match settings.handover {
+        HandoverRule::Final => report.usable_final_state(),
+        HandoverRule::TransientEnd => (report.regime != Regime::Unbounded
+            && transient_end.iter().all(|x| x.is_finite()))
+        .then(|| transient_end.to_vec()),
     }
 }
 

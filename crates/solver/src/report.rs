@@ -122,10 +122,13 @@ pub struct PointReport {
     pub dim: usize,
     /// State at the end of the recording (of the last one, when the transient was retried).
     pub final_state: Vec<f64>,
-    /// The state the next point of a continuation starts from: the state at the end of the
-    /// first record, known as soon as that record is judged (so the next point can start while
-    /// this one's Lyapunov run, label and orbit check go on); after a failure in the transient
-    /// or the record, the state there unless the response blew up. `None`: no usable state.
+    /// The state the next point of a continuation starts from, by
+    /// `AnalysisSettings::handover`: the final state (the end of the last record, the
+    /// default) or the end of the last transient, where that record begins. Known as soon as
+    /// the record is judged (so the next point can start while this one's Lyapunov run, label
+    /// and orbit check go on), or where the transient may be retried once λ has decided; after
+    /// a failure in the transient or the record, the state there unless the response blew up.
+    /// `None`: no usable state.
     pub handover: Option<Vec<f64>>,
     /// Integrator counters over the whole point.
     pub stats: Stats,

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover, OrbitCheck};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover, HandoverRule, OrbitCheck};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::lyapunov::{lyapunov_spectrum, LyapunovSettings};
 use gearsweep_solver::model::bevel::BevelGear;
@@ -801,9 +801,15 @@ fn default_settings_label_the_papers_five_points() {
 }
 
 /// What [`analyse_handing_over`] saw: the report, the final states handed over, the
-/// provisional ones, and the vector-field evaluations before the first final hand-over and in
-/// all.
-type Handed = (PointReport, Vec<Option<Vec<f64>>>, Vec<Vec<f64>>, u64, u64);
+/// provisional ones with the vector-field evaluations before each, and the evaluations before
+/// the first final hand-over and in all.
+type Handed = (
+    PointReport,
+    Vec<Option<Vec<f64>>>,
+    Vec<(Vec<f64>, u64)>,
+    u64,
+    u64,
+);
 
 /// Analyse `m` from `y0` through `Analyzer::analyze_with`, recording its hand-overs.
 fn analyse_handing_over<M: Model>(
@@ -815,12 +821,13 @@ fn analyse_handing_over<M: Model>(
     let mut provisional = Vec::new();
     let mut calls_at = None;
     m.take();
+    let calls = || m.calls.load(std::sync::atomic::Ordering::Relaxed);
     let r = analyzer_for(m, settings).analyze_with(m, y0, &mut |h| match h {
         Handover::Final(y) => {
-            calls_at.get_or_insert(m.calls.load(std::sync::atomic::Ordering::Relaxed));
+            calls_at.get_or_insert(calls());
             handed.push(y.map(<[f64]>::to_vec));
         }
-        Handover::Provisional(y) => provisional.push(y.to_vec()),
+        Handover::Provisional(y) => provisional.push((y.to_vec(), calls())),
     });
     let total = m.take();
     assert!(
@@ -829,6 +836,25 @@ fn analyse_handing_over<M: Model>(
         provisional.len()
     );
     (r, handed, provisional, calls_at.unwrap_or(u64::MAX), total)
+}
+
+/// `x'' + 2ζω₀x' + ω₀²x = F cos Ωt` from `(x, x') = (1, 0)` at t = 0, exactly (ζ < 1): the
+/// steady response `A cos Ωt + B sin Ωt` plus the decaying free one.
+fn linear_oscillator_exact(m: &LinearOscillator, t: f64) -> [f64; 2] {
+    let (z, w0, f, w) = (m.zeta, m.omega0, m.force, m.omega);
+    let d = (w0 * w0 - w * w).powi(2) + (2.0 * z * w0 * w).powi(2);
+    let a = f * (w0 * w0 - w * w) / d;
+    let b = f * 2.0 * z * w0 * w / d;
+    let wd = w0 * (1.0 - z * z).sqrt();
+    let c1 = 1.0 - a;
+    let c2 = (z * w0 * c1 - w * b) / wd;
+    let e = (-z * w0 * t).exp();
+    let (sd, cd) = (wd * t).sin_cos();
+    let (s, c) = (w * t).sin_cos();
+    let x = a * c + b * s + e * (c1 * cd + c2 * sd);
+    let v =
+        -a * w * s + b * w * c + e * ((-z * w0 * c1 + wd * c2) * cd - (z * w0 * c2 + wd * c1) * sd);
+    [x, v]
 }
 
 /// What a continuation's next point starts from (`Analyzer::analyze_with`'s hand-over): one
@@ -894,7 +920,7 @@ fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
     same(&r, &handed, "chaos");
     assert_eq!(at, total, "the final hand-over waits for λ");
     assert_eq!(provisional.len(), 1);
-    assert_eq!(bits(&provisional[0]), bits(&r.final_state), "confirmed");
+    assert_eq!(bits(&provisional[0].0), bits(&r.final_state), "confirmed");
 
     // The retry (ζ = 0.002 contracts without repeating): the second record's end, not the
     // provisional first one.
@@ -912,13 +938,159 @@ fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
     assert!(r.transient_periods > budget.transient_block * 2 + budget.record_periods);
     same(&r, &handed, "retry");
     assert_eq!(provisional.len(), 1);
-    assert_ne!(bits(&provisional[0]), bits(&r.final_state), "revoked");
+    assert_ne!(bits(&provisional[0].0), bits(&r.final_state), "revoked");
 
     // Unbounded: nothing to hand over.
     let m = Counting::new(LinearOscillator::free(-0.05, 1.0));
     let (r, handed, provisional, _, _) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
     assert_eq!(r.regime, Regime::Unbounded);
     same(&r, &handed, "unbounded");
+    assert_eq!(handed[0], None);
+    assert!(provisional.is_empty());
+}
+
+/// What a continuation's next point starts from under `HandoverRule::TransientEnd`: the
+/// state at the end of the point's last transient, where its last record begins, or nothing
+/// for a response that blew up, bit for bit. The end of the first transient is handed over
+/// provisionally as soon as it has settled, before the record (what lets a chain start its
+/// next point while this one records and measures λ); the final hand-over confirms it once the
+/// record is judged where the transient cannot be retried (before the Lyapunov run), and once
+/// λ has decided where it may be: chaos confirms it, a retried point hands over the end of its
+/// second transient instead. The states are checked against the exact solution of a forced
+/// linear oscillator.
+#[test]
+fn the_transient_end_rule_hands_over_the_transients_end_before_the_record() {
+    let settings = AnalysisSettings {
+        handover: HandoverRule::TransientEnd,
+        ..Default::default()
+    };
+    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let once = |r: &PointReport, handed: &[Option<Vec<f64>>], name: &str| {
+        assert_eq!(
+            handed.len(),
+            1,
+            "{name}: handed over {} times",
+            handed.len()
+        );
+        let b = |y: &Option<Vec<f64>>| y.as_deref().map(bits);
+        assert_eq!(b(&handed[0]), b(&r.handover), "{name}");
+    };
+
+    // Period 1: provisional at the transient's end, confirmed after the record, before the
+    // Lyapunov run (λ from the Benettin run: `OrbitCheck::Verify`).
+    let mut params = BevelParams::paper();
+    params.omega_h = 1.5;
+    let m = Counting::new(BevelGear::new(&params).unwrap());
+    let benettin = AnalysisSettings {
+        orbit_check: OrbitCheck::Verify,
+        ..settings
+    };
+    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &benettin, &[0.0; 14]);
+    assert_eq!((r.regime, r.period), (Regime::Periodic, Some(1)));
+    once(&r, &handed, "period 1");
+    assert_eq!(provisional.len(), 1);
+    let (early, early_at) = (&provisional[0].0, provisional[0].1);
+    assert_eq!(
+        Some(bits(early)),
+        r.handover.as_deref().map(bits),
+        "confirmed"
+    );
+    // On the period-1 orbit: the record's end is the same section point, to the tolerance.
+    let handed_state = r.handover.as_deref().unwrap();
+    for (h, f) in handed_state.iter().zip(&r.final_state) {
+        assert!((h - f).abs() <= 1e-6 * (1.0 + f.abs()), "{h} against {f}");
+    }
+    eprintln!("period 1: provisional after {early_at}, final after {at} of {total} evaluations");
+    assert!(
+        early_at < at,
+        "the record comes after the provisional hand-over"
+    );
+    // The record and the Lyapunov run (336 periods of the fused tangent system) come after:
+    // over a third of the point's evaluations from this long transient.
+    assert!(
+        total - at > total / 3,
+        "handed over after {at} of {total} evaluations"
+    );
+    // With λ from the orbit's multipliers (the default) the hand-overs come at the same
+    // evaluations, and only the record and the orbit's refinement follow them.
+    let (r2, handed2, provisional2, at2, total2) = analyse_handing_over(&m, &settings, &[0.0; 14]);
+    once(&r2, &handed2, "period 1, λ from the orbit");
+    assert_eq!(
+        (provisional2[0].1, at2),
+        (early_at, at),
+        "the same hand-overs"
+    );
+    assert_eq!(r2.lyapunov_error, 0.0, "λ from the multipliers");
+    eprintln!(
+        "period 1, λ from the orbit: {} evaluations after the final hand-over, against {}",
+        total2 - at2,
+        total - at
+    );
+    assert!(total2 - at2 < (total - at) / 4);
+
+    // Chaos (Duffing γ = 0.5): provisional at the transient's end, confirmed once λ > 0; the
+    // record goes on from it, so the final state is elsewhere.
+    let m = Counting::new(Duffing::jordan_smith(0.5));
+    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
+    assert_eq!(r.regime, Regime::Chaotic);
+    once(&r, &handed, "chaos");
+    assert_eq!(at, total, "the final hand-over waits for λ");
+    assert_eq!(provisional.len(), 1);
+    assert!(provisional[0].1 < total);
+    assert_eq!(
+        Some(bits(&provisional[0].0)),
+        handed[0].as_deref().map(bits)
+    );
+    assert_ne!(bits(&provisional[0].0), bits(&r.final_state));
+
+    // The retry (ζ = 0.002 contracts without repeating): the second transient's end, not the
+    // provisional first one; both where the exact solution is at their times.
+    let osc = LinearOscillator {
+        zeta: 0.002,
+        omega0: 1.0,
+        force: 0.5,
+        omega: 1.3,
+    };
+    let m = Counting::new(osc);
+    let budget = AnalysisSettings {
+        max_transient_periods: 256,
+        ..settings
+    };
+    let (r, handed, provisional, _, _) = analyse_handing_over(&m, &budget, &[1.0, 0.0]);
+    assert!(r.transient_periods > budget.transient_block * 2 + budget.record_periods);
+    once(&r, &handed, "retry");
+    assert_eq!(provisional.len(), 1);
+    let last = r.handover.clone().unwrap();
+    assert_ne!(bits(&provisional[0].0), bits(&last), "revoked");
+    let period = r.section_period;
+    let near = |y: &[f64], t: f64| {
+        let exact = linear_oscillator_exact(&osc, t);
+        y.iter().zip(exact).all(|(a, b)| (a - b).abs() < 1e-6)
+    };
+    let t_handed = f64::from(r.transient_periods) * period;
+    let t_end = f64::from(r.transient_periods + budget.record_periods) * period;
+    assert!(near(&last, t_handed), "{last:?} at t = {t_handed}");
+    assert!(
+        near(&r.final_state, t_end),
+        "{:?} at t = {t_end}",
+        r.final_state
+    );
+    // The free response is still there: the two are told apart.
+    assert!(!near(&last, t_end) && !near(&r.final_state, t_handed));
+    // The first transient's end is the exact state after some whole number of blocks.
+    let first_ok = (2..=budget.max_transient_periods / budget.transient_block).any(|k| {
+        near(
+            &provisional[0].0,
+            f64::from(k * budget.transient_block) * period,
+        )
+    });
+    assert!(first_ok, "{:?}", provisional[0].0);
+
+    // Unbounded: nothing to hand over.
+    let m = Counting::new(LinearOscillator::free(-0.05, 1.0));
+    let (r, handed, provisional, _, _) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
+    assert_eq!(r.regime, Regime::Unbounded);
+    once(&r, &handed, "unbounded");
     assert_eq!(handed[0], None);
     assert!(provisional.is_empty());
 }

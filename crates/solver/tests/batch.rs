@@ -5,7 +5,7 @@
 use gearsweep_solver::batch::{
     LaneAnalyzer, LaneCounters, Offer, PlainLanes, PointSource, LANES, POINTS,
 };
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer, OrbitCheck};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, HandoverRule, OrbitCheck};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::BevelParams;
@@ -186,7 +186,8 @@ fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
 }
 
 /// With the orbit check but λ from the Benettin run at every point (`OrbitCheck::Verify`), and
-/// with no orbit check (`OrbitCheck::Off`), the batched reports equal the scalar ones too.
+/// with no orbit check (`OrbitCheck::Off`), and with the hand-over at the end of the transient
+/// (`HandoverRule::TransientEnd`), the batched reports equal the scalar ones too.
 #[test]
 fn every_orbit_check_gives_the_scalar_reports() {
     let (settings, integration) = quick();
@@ -217,6 +218,26 @@ fn every_orbit_check_gives_the_scalar_reports() {
             _ => assert_eq!(checked, want.len()),
         }
     }
+    // The other hand-over rule: the end of the transient, in both paths.
+    let settings = AnalysisSettings {
+        handover: HandoverRule::TransientEnd,
+        ..settings
+    };
+    let want = scalar_reports(&points, &settings, &integration);
+    let (got, slots, _) = batched_reports(&points, &settings, &integration);
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(
+            text(g),
+            text(w),
+            "transient end: point {i} (slot {})",
+            slots[i]
+        );
+    }
+    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert!(want.iter().any(|r| r
+        .handover
+        .as_deref()
+        .is_some_and(|h| bits(h) != bits(&r.final_state))));
 }
 
 /// Points the batch cannot take (the dead-zone backlash has switching events; a different

@@ -28,7 +28,7 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer, OrbitCheck};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, HandoverRule, OrbitCheck};
 use gearsweep_solver::continuation::{Continuation, ContinuationSettings};
 use gearsweep_solver::integrate::{Method, Settings};
 use gearsweep_solver::model::family::{BevelFamily, Params, PhysicalError, BEVEL};
@@ -1338,6 +1338,13 @@ impl Plan {
                 "verify" => OrbitCheck::Verify,
                 "off" => OrbitCheck::Off,
                 _ => OrbitCheck::Exponents,
+            };
+        }
+        let rule = cx.word(&a.handover, "analysis.handover", &["final", "transient"])?;
+        if let Some(r) = rule {
+            s.handover = match r {
+                "transient" => HandoverRule::TransientEnd,
+                _ => HandoverRule::Final,
             };
         }
         // The output has N_PEAKS peak columns: ask for at least that many lines.

@@ -39,6 +39,10 @@
 //! starts = [{ at = 1.5, period = 1 }]  # optional: seed only from these (the attractor there)
 //!
 //! [analysis]                       # budgets and thresholds, defaults from the solver
+//! handover = "final"               # what a continuation's next point starts from: final (the
+//!                                  # default, MODEL.md: its predecessor's final state) |
+//!                                  # transient (the end of its predecessor's transient,
+//!                                  # before the record; README, "Continuation")
 //! [integrator]                     # method = dop853 | rk4 | bdf, rtol, atol, h (rk4), ...
 //! [output]                         # dir = "gearsweep-out/NAME", row_group_rows
 //! ```
@@ -195,6 +199,11 @@ pub struct AnalysisSection {
     /// the label backed by it, λ from its multipliers where it confirms the record), `verify`
     /// (the same check, λ from the Benettin run at every point), `off` (no shooting).
     pub orbit_check: Option<Spanned<String>>,
+    /// Which state a continuation's next point starts from: `final` (default, MODEL.md: the
+    /// end of its predecessor's last record) or `transient` (the end of its predecessor's
+    /// last transient, handed over before the record, so a chain's points overlap more; not
+    /// MODEL.md's rule: README, "Continuation on every core").
+    pub handover: Option<Spanned<String>>,
 }
 
 /// `[integrator]`.

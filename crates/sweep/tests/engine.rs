@@ -419,3 +419,64 @@ fn lanes_write_the_same_bytes_as_one_point_at_a_time() {
         let _ = (fs::remove_dir_all(&a), fs::remove_dir_all(&b));
     }
 }
+
+/// `[analysis] handover = "transient"` is as deterministic as the default rule: one thread,
+/// two threads and the batched path write the same bytes; and it is another rule: the chains'
+/// later points start elsewhere, so their numbers differ from the default's.
+#[test]
+fn the_transient_handover_rule_is_deterministic_and_taken() {
+    let text = TINY.replace("[analysis]\n", "[analysis]\nhandover = \"transient\"\n");
+    let p = plan(&text);
+    let runs = [
+        ("t1", 1, Lanes::Off),
+        ("t2", 2, Lanes::Off),
+        ("t2-lanes", 2, Lanes::On),
+    ];
+    let dirs: Vec<PathBuf> = runs
+        .iter()
+        .map(|(name, threads, lanes)| {
+            let d = tmp(&format!("handover-{name}"));
+            run_plan(
+                &p,
+                &RunOptions {
+                    threads: Some(*threads),
+                    lanes: *lanes,
+                    ..opts(&d)
+                },
+            )
+            .expect("transient rule");
+            d
+        })
+        .collect();
+    for d in &dirs[1..] {
+        for f in ["regimes.parquet", "poincare.parquet"] {
+            assert_eq!(
+                fs::read(dirs[0].join(f)).unwrap(),
+                fs::read(d.join(f)).unwrap(),
+                "{}: {f}",
+                d.display()
+            );
+        }
+    }
+    let default = tmp("handover-final");
+    run_plan(&plan(TINY), &opts(&default)).expect("final rule");
+    let rms = |d: &Path| {
+        let r = read_all(&d.join("regimes.parquet"));
+        let c = col::<Float64Array>(&r, "xn_rms");
+        (0..c.len())
+            .map(|i| c.value(i).to_bits())
+            .collect::<Vec<_>>()
+    };
+    let (t, f) = (rms(&dirs[0]), rms(&default));
+    assert_eq!(t.len(), f.len());
+    // Each chain's first point starts from the same initial state under either rule.
+    let differ = t.iter().zip(&f).filter(|(a, b)| a != b).count();
+    assert!(
+        differ > 0 && differ < t.len(),
+        "{differ} of {} rows differ",
+        t.len()
+    );
+    for d in dirs.iter().chain([&default]) {
+        let _ = fs::remove_dir_all(d);
+    }
+}

@@ -156,6 +156,27 @@ fn orbit_check_is_read_from_the_spec() {
 }
 
 #[test]
+fn the_handover_rule_is_read_from_the_spec() {
+    use gearsweep_solver::classify::HandoverRule;
+    assert_eq!(check(AXIS).unwrap().analysis.handover, HandoverRule::Final);
+    for (word, want) in [
+        ("final", HandoverRule::Final),
+        ("transient", HandoverRule::TransientEnd),
+    ] {
+        let plan = check(&format!("{AXIS}[analysis]\nhandover = \"{word}\"\n")).unwrap();
+        assert_eq!(plan.analysis.handover, want, "{word}");
+        assert_eq!(want.name(), word);
+    }
+    let e = check(&format!("{AXIS}[analysis]\nhandover = \"early\"\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("analysis.handover") && e.contains("transient"),
+        "{e}"
+    );
+}
+
+#[test]
 fn logspace_and_values() {
     let p = check("[[axis]]\nname = \"zeta_h\"\nlogspace = [0.01, 1.0, 3]\n").unwrap();
     let v = &p.axes[0].values;
