@@ -29,11 +29,14 @@ for spec in paper up; do
         t0=$(now)
         "$bin" run "${args[@]}" --threads "$threads" --quiet --out "$tmp/$tag" > "$tmp/$tag.summary"
         echo "$(now) - $t0" | bc -l >> "$tmp/$tag.t"
-        if [ -f "$tmp/ref-$spec/regimes.parquet" ]; then
-          cmp -s "$tmp/ref-$spec/regimes.parquet" "$tmp/$tag/regimes.parquet" || echo "  $tag $spec: regimes differ"
-          cmp -s "$tmp/ref-$spec/poincare.parquet" "$tmp/$tag/poincare.parquet" || echo "  $tag $spec: poincare differ"
+        # Each build against its own first run of this spec (the two builds' numbers may
+        # differ; a build's must not, whatever the thread count).
+        ref="$tmp/ref-$spec-$tag"
+        if [ -f "$ref/regimes.parquet" ]; then
+          cmp -s "$ref/regimes.parquet" "$tmp/$tag/regimes.parquet" || echo "  $tag $spec: regimes differ"
+          cmp -s "$ref/poincare.parquet" "$tmp/$tag/poincare.parquet" || echo "  $tag $spec: poincare differ"
         else
-          cp -r "$tmp/$tag" "$tmp/ref-$spec"
+          cp -r "$tmp/$tag" "$ref"
         fi
       done
     done
@@ -75,6 +78,12 @@ for spec in paper up; do
         t0=$(now)
         "$new" run "$spec_file" --threads "$threads" --quiet --out "$tmp/$rule" > "$tmp/$rule.summary"
         echo "$(now) - $t0" | bc -l >> "$tmp/$rule.t"
+        ref="$tmp/ref-$spec-$rule"
+        if [ -f "$ref/regimes.parquet" ]; then
+          cmp -s "$ref/regimes.parquet" "$tmp/$rule/regimes.parquet" || echo "  $rule $spec: regimes differ"
+        else
+          cp -r "$tmp/$rule" "$ref"
+        fi
       done
     done
     tf=$(median < "$tmp/final.t"); tt=$(median < "$tmp/transient.t")
