@@ -19,6 +19,23 @@ sed 's/^directions = "both"$/directions = "up"/' sweeps/paper.toml > "$tmp/up.to
 grep -q '^directions = "up"' "$tmp/up.toml"
 now() { date +%s.%N; }
 median() { sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
+# timed_run NAME REF CMD...: run the sweep CMD into $tmp/NAME, append its wall time to
+# $tmp/NAME.t, and compare its files with REF, the first such run (kept there): a build's bytes
+# must not change with the thread count (two builds' numbers may differ, so each has its own).
+timed_run() {
+  local name=$1 ref=$2 t0
+  shift 2
+  t0=$(now)
+  "$@" --quiet --out "$tmp/$name" > "$tmp/$name.summary"
+  echo "$(now) - $t0" | bc -l >> "$tmp/$name.t"
+  if [ -f "$ref/regimes.parquet" ]; then
+    for f in regimes poincare; do
+      cmp -s "$ref/$f.parquet" "$tmp/$name/$f.parquet" || echo "  $name, $(basename "$ref"): $f differ"
+    done
+  else
+    cp -r "$tmp/$name" "$ref"
+  fi
+}
 for spec in paper up; do
   args=(); [ "$spec" = up ] && args=("$tmp/up.toml")
   for threads in 1 2; do
@@ -26,18 +43,7 @@ for spec in paper up; do
     for r in $(seq "$reps"); do
       for tag in old new; do
         bin=$old; [ "$tag" = new ] && bin=$new
-        t0=$(now)
-        "$bin" run "${args[@]}" --threads "$threads" --quiet --out "$tmp/$tag" > "$tmp/$tag.summary"
-        echo "$(now) - $t0" | bc -l >> "$tmp/$tag.t"
-        # Each build against its own first run of this spec (the two builds' numbers may
-        # differ; a build's must not, whatever the thread count).
-        ref="$tmp/ref-$spec-$tag"
-        if [ -f "$ref/regimes.parquet" ]; then
-          cmp -s "$ref/regimes.parquet" "$tmp/$tag/regimes.parquet" || echo "  $tag $spec: regimes differ"
-          cmp -s "$ref/poincare.parquet" "$tmp/$tag/poincare.parquet" || echo "  $tag $spec: poincare differ"
-        else
-          cp -r "$tmp/$tag" "$ref"
-        fi
+        timed_run "$tag" "$tmp/ref-$spec-$tag" "$bin" run "${args[@]}" --threads "$threads"
       done
     done
     to=$(median < "$tmp/old.t"); tn=$(median < "$tmp/new.t")
@@ -75,15 +81,7 @@ for spec in paper up; do
     for r in $(seq "$reps"); do
       for rule in final transient; do
         spec_file=$base; [ "$rule" = transient ] && spec_file="$tmp/$spec-transient.toml"
-        t0=$(now)
-        "$new" run "$spec_file" --threads "$threads" --quiet --out "$tmp/$rule" > "$tmp/$rule.summary"
-        echo "$(now) - $t0" | bc -l >> "$tmp/$rule.t"
-        ref="$tmp/ref-$spec-$rule"
-        if [ -f "$ref/regimes.parquet" ]; then
-          cmp -s "$ref/regimes.parquet" "$tmp/$rule/regimes.parquet" || echo "  $rule $spec: regimes differ"
-        else
-          cp -r "$tmp/$rule" "$ref"
-        fi
+        timed_run "$rule" "$tmp/ref-$spec-$rule" "$new" run "$spec_file" --threads "$threads"
       done
     done
     tf=$(median < "$tmp/final.t"); tt=$(median < "$tmp/transient.t")

@@ -857,6 +857,35 @@ fn linear_oscillator_exact(m: &LinearOscillator, t: f64) -> [f64; 2] {
     [x, v]
 }
 
+fn bits(y: &[f64]) -> Vec<u64> {
+    y.iter().map(|v| v.to_bits()).collect()
+}
+
+/// One final hand-over, the state the report carries, bit for bit.
+fn handed_once(r: &PointReport, handed: &[Option<Vec<f64>>], name: &str) {
+    assert_eq!(
+        handed.len(),
+        1,
+        "{name}: handed over {} times",
+        handed.len()
+    );
+    let b = |y: &Option<Vec<f64>>| y.as_deref().map(bits);
+    assert_eq!(b(&handed[0]), b(&r.handover), "{name}");
+}
+
+/// The paper's period-1 point (ω_h = 1.5), counted, and `settings` with λ from the Benettin
+/// run (`OrbitCheck::Verify`).
+fn period_one(settings: &AnalysisSettings) -> (Counting<BevelGear>, AnalysisSettings) {
+    let mut params = BevelParams::paper();
+    params.omega_h = 1.5;
+    let m = Counting::new(BevelGear::new(&params).unwrap());
+    let benettin = AnalysisSettings {
+        orbit_check: OrbitCheck::Verify,
+        ..*settings
+    };
+    (m, benettin)
+}
+
 /// What a continuation's next point starts from (`Analyzer::analyze_with`'s hand-over): one
 /// final hand-over, the state at the end of the point's last record (the final state), or
 /// nothing for a response that blew up, bit for bit. Where the transient cannot be retried it
@@ -867,28 +896,15 @@ fn linear_oscillator_exact(m: &LinearOscillator, t: f64) -> [f64; 2] {
 #[test]
 fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
     let settings = AnalysisSettings::default();
-    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     let same = |r: &PointReport, handed: &[Option<Vec<f64>>], name: &str| {
-        assert_eq!(
-            handed.len(),
-            1,
-            "{name}: handed over {} times",
-            handed.len()
-        );
+        handed_once(r, handed, name);
         let b = |y: &Option<Vec<f64>>| y.as_deref().map(bits);
         assert_eq!(b(&handed[0]), b(&r.usable_final_state()), "{name}");
-        assert_eq!(b(&handed[0]), b(&r.handover), "{name}");
     };
 
     // Period 1: handed over after transient and record, before the Lyapunov run (λ from the
     // Benettin run: `OrbitCheck::Verify`).
-    let mut params = BevelParams::paper();
-    params.omega_h = 1.5;
-    let m = Counting::new(BevelGear::new(&params).unwrap());
-    let benettin = AnalysisSettings {
-        orbit_check: OrbitCheck::Verify,
-        ..settings
-    };
+    let (m, benettin) = period_one(&settings);
     let (r, handed, provisional, at, total) = analyse_handing_over(&m, &benettin, &[0.0; 14]);
     assert_eq!((r.regime, r.period), (Regime::Periodic, Some(1)));
     same(&r, &handed, "period 1");
@@ -964,27 +980,11 @@ fn the_transient_end_rule_hands_over_the_transients_end_before_the_record() {
         handover: HandoverRule::TransientEnd,
         ..Default::default()
     };
-    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-    let once = |r: &PointReport, handed: &[Option<Vec<f64>>], name: &str| {
-        assert_eq!(
-            handed.len(),
-            1,
-            "{name}: handed over {} times",
-            handed.len()
-        );
-        let b = |y: &Option<Vec<f64>>| y.as_deref().map(bits);
-        assert_eq!(b(&handed[0]), b(&r.handover), "{name}");
-    };
+    let once = handed_once;
 
     // Period 1: provisional at the transient's end, confirmed after the record, before the
     // Lyapunov run (λ from the Benettin run: `OrbitCheck::Verify`).
-    let mut params = BevelParams::paper();
-    params.omega_h = 1.5;
-    let m = Counting::new(BevelGear::new(&params).unwrap());
-    let benettin = AnalysisSettings {
-        orbit_check: OrbitCheck::Verify,
-        ..settings
-    };
+    let (m, benettin) = period_one(&settings);
     let (r, handed, provisional, at, total) = analyse_handing_over(&m, &benettin, &[0.0; 14]);
     assert_eq!((r.regime, r.period), (Regime::Periodic, Some(1)));
     once(&r, &handed, "period 1");
