@@ -115,9 +115,10 @@ pub trait PointSource {
     fn next(&mut self, slot: usize) -> Offer;
     /// The point in `slot` has its final state for a successor (`None`: it has none, e.g. it
     /// blew up), before the rest of its analysis: the state [`PointReport::handover`] of its
-    /// report will carry. Called as soon as it is final, which for
-    /// most points is once the record is judged (see `Analyzer::analyze_with`); a point whose
-    /// state is only final at its end gets no call, only its report. The default ignores it.
+    /// report will carry. Called as soon as it is final, which for most points is once the
+    /// record is judged (see `Analyzer::analyze_with`; the batch starts no point from a
+    /// provisional state); a point whose state is only final at its end gets no call, only its
+    /// report. The default ignores it.
     fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
         let _ = (slot, state);
     }
