@@ -886,6 +886,40 @@ fn period_one(settings: &AnalysisSettings) -> (Counting<BevelGear>, AnalysisSett
     (m, benettin)
 }
 
+/// The period-1 point `m` with λ from its orbit's multipliers (`settings`, whose orbit check
+/// is `OrbitCheck::Exponents`), against the same point's run with the Benettin run (`benettin`:
+/// the evaluations before its final hand-over and in all): λ exact, and far fewer evaluations
+/// after the final hand-over, the Benettin run skipped.
+fn from_the_orbit(
+    m: &Counting<BevelGear>,
+    settings: &AnalysisSettings,
+    benettin: (u64, u64),
+) -> Handed {
+    let (at, total) = benettin;
+    let handed = analyse_handing_over(m, settings, &[0.0; 14]);
+    let (r, _, _, at2, total2) = &handed;
+    assert_eq!(r.lyapunov_error, 0.0, "λ from the multipliers");
+    eprintln!(
+        "period 1, λ from the orbit: {} evaluations after the final hand-over, against {}",
+        total2 - at2,
+        total - at
+    );
+    assert!(total2 - at2 < (total - at) / 4);
+    handed
+}
+
+/// Duffing γ = 0.5 from (1, 0): chaos, so one provisional hand-over and the final one only once
+/// λ has decided, at the analysis' end.
+fn duffing_chaos(settings: &AnalysisSettings) -> Handed {
+    let m = Counting::new(Duffing::jordan_smith(0.5));
+    let handed = analyse_handing_over(&m, settings, &[1.0, 0.0]);
+    let (r, _, provisional, at, total) = &handed;
+    assert_eq!(r.regime, Regime::Chaotic);
+    assert_eq!(at, total, "the final hand-over waits for λ");
+    assert_eq!(provisional.len(), 1);
+    handed
+}
+
 /// What a continuation's next point starts from (`Analyzer::analyze_with`'s hand-over): one
 /// final hand-over, the state at the end of the point's last record (the final state), or
 /// nothing for a response that blew up, bit for bit. Where the transient cannot be retried it
@@ -918,24 +952,13 @@ fn the_handover_is_the_final_state_and_comes_early_where_it_can() {
     );
     // With λ from the orbit's multipliers (the default) the hand-over comes at the same
     // evaluation, and only the orbit's refinement follows it: no Benettin run.
-    let (r2, handed2, _, at2, total2) = analyse_handing_over(&m, &settings, &[0.0; 14]);
+    let (r2, handed2, _, at2, _) = from_the_orbit(&m, &settings, (at, total));
     same(&r2, &handed2, "period 1, λ from the orbit");
     assert_eq!(at2, at, "the same hand-over");
-    assert_eq!(r2.lyapunov_error, 0.0, "λ from the multipliers");
-    eprintln!(
-        "period 1, λ from the orbit: {} evaluations after the hand-over, against {}",
-        total2 - at2,
-        total - at
-    );
-    assert!(total2 - at2 < (total - at) / 4);
 
     // Chaos (Duffing γ = 0.5): provisional at the first record's end, confirmed once λ > 0.
-    let m = Counting::new(Duffing::jordan_smith(0.5));
-    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
-    assert_eq!(r.regime, Regime::Chaotic);
+    let (r, handed, provisional, _, _) = duffing_chaos(&settings);
     same(&r, &handed, "chaos");
-    assert_eq!(at, total, "the final hand-over waits for λ");
-    assert_eq!(provisional.len(), 1);
     assert_eq!(bits(&provisional[0].0), bits(&r.final_state), "confirmed");
 
     // The retry (ζ = 0.002 contracts without repeating): the second record's end, not the
@@ -1013,29 +1036,18 @@ fn the_transient_end_rule_hands_over_the_transients_end_before_the_record() {
     );
     // With λ from the orbit's multipliers (the default) the hand-overs come at the same
     // evaluations, and only the record and the orbit's refinement follow them.
-    let (r2, handed2, provisional2, at2, total2) = analyse_handing_over(&m, &settings, &[0.0; 14]);
+    let (r2, handed2, provisional2, at2, _) = from_the_orbit(&m, &settings, (at, total));
     once(&r2, &handed2, "period 1, λ from the orbit");
     assert_eq!(
         (provisional2[0].1, at2),
         (early_at, at),
         "the same hand-overs"
     );
-    assert_eq!(r2.lyapunov_error, 0.0, "λ from the multipliers");
-    eprintln!(
-        "period 1, λ from the orbit: {} evaluations after the final hand-over, against {}",
-        total2 - at2,
-        total - at
-    );
-    assert!(total2 - at2 < (total - at) / 4);
 
     // Chaos (Duffing γ = 0.5): provisional at the transient's end, confirmed once λ > 0; the
     // record goes on from it, so the final state is elsewhere.
-    let m = Counting::new(Duffing::jordan_smith(0.5));
-    let (r, handed, provisional, at, total) = analyse_handing_over(&m, &settings, &[1.0, 0.0]);
-    assert_eq!(r.regime, Regime::Chaotic);
+    let (r, handed, provisional, _, total) = duffing_chaos(&settings);
     once(&r, &handed, "chaos");
-    assert_eq!(at, total, "the final hand-over waits for λ");
-    assert_eq!(provisional.len(), 1);
     assert!(provisional[0].1 < total);
     assert_eq!(
         Some(bits(&provisional[0].0)),
