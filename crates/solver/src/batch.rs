@@ -6,8 +6,9 @@
 //! [`LaneAnalyzer`] runs the same analysis for many points in lockstep: their states live
 //! component-major in a [`Dop853Lanes`] batch (the model evaluated for all lanes by
 //! [`BevelLanes`]), and each point walks through the phases of [`Analyzer::analyze`] —
-//! transient blocks, record, Lyapunov run (and its longer repeat), the retried transient — as a
-//! small state machine.
+//! transient blocks, record, Lyapunov run (and its longer repeat), the retried transient —
+//! driven by its own copy of the scalar analysis's state machine (`crate::pipeline`): the
+//! batch only integrates what that asks for, in its lanes.
 //!
 //! **Two batches.** With Lyapunov exponents on, a point's transient and record integrate the 14
 //! state components, its Lyapunov run 28 (the state and one tangent vector). One batch of 28
@@ -53,9 +54,10 @@
 //!
 //! **Same numbers.** Every lane follows its own step sequence bit for bit as the scalar
 //! integrator would (the promise of [`Dop853Lanes`] and [`BevelLanes`]; a parked integration
-//! continues exactly, in any lane), and the judgements between integrations are the scalar
-//! analysis's own code ([`crate::classify`]'s `Evidence`, [`crate::section`]'s `StrobeRun`,
-//! [`crate::lyapunov`]'s `Benettin`). So a report does not depend on which lanes a point ran
+//! continues exactly, in any lane), and the phases, their order and the judgements between
+//! integrations are the scalar analysis's own code (`crate::pipeline`'s `Pipeline`,
+//! [`crate::classify`]'s `Evidence`, [`crate::section`]'s `StrobeRun`, [`crate::lyapunov`]'s
+//! `Benettin`). So a report does not depend on which lanes a point ran
 //! in, next to which other points, when it waited, or whether it was batched at all (test
 //! `crates/solver/tests/batch.rs`). Points the batch cannot take — another integrator, more
 //! than one exponent, the dead-zone backlash (switching events), a model whose structure
@@ -65,8 +67,7 @@
 use std::collections::VecDeque;
 
 use crate::classify::{
-    apply_orbit, check_stretch, exponents_from_orbit, handover_state, orbit_shooting, record_orbit,
-    AnalysisError, AnalysisSettings, Analyzer, Evidence, Failure,
+    orbit_shooting, AnalysisError, AnalysisSettings, Analyzer, Evidence, Handover,
 };
 use crate::integrate::lanes::{Dop853Lanes, LaneSnapshot};
 use crate::integrate::{DenseOutput, Method, Settings, Stats, StopReason};
@@ -74,8 +75,9 @@ use crate::lyapunov::{Benettin, LyapunovError, LyapunovSettings};
 use crate::model::bevel::BevelGear;
 use crate::model::lanes::{compatible, BevelLanes};
 use crate::model::Model;
-use crate::orbit::{RecordOrbit, Shooting};
-use crate::report::{PointReport, Regime, SpectralPeak};
+use crate::orbit::Shooting;
+use crate::pipeline::{Next, Pipeline};
+use crate::report::{PointReport, SpectralPeak};
 use crate::section::{Strobe, StrobeRun, TimeSeries};
 use crate::spectrum::Spectrum;
 
@@ -117,8 +119,9 @@ pub trait PointSource {
     /// blew up), before the rest of its analysis: the state [`PointReport::handover`] of its
     /// report will carry. Called as soon as it is final, which for most points is once the
     /// record is judged (see `Analyzer::analyze_with`; the batch starts no point from a
-    /// provisional state); a point whose state is only final at its end gets no call, only its
-    /// report. The default ignores it.
+    /// provisional state), and for a point whose transient may still be retried once λ has
+    /// decided, just before its report; a point that fails gets no call, only its report. The
+    /// default ignores it.
     fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
         let _ = (slot, state);
     }
@@ -202,11 +205,9 @@ struct Slot {
     report: PointReport,
     strobe: Strobe,
     run: Option<StrobeRun>,
-    used: u32,
-    periodic_only: bool,
-    /// Counters of the Lyapunov runs and the orbit check of this point, and of the run in
-    /// progress.
-    lyapunov_stats: Stats,
+    /// The point's phases, decisions and point buffers (shared with the scalar analysis).
+    pipeline: Pipeline,
+    /// Counters of the Lyapunov run in progress.
     run_stats: Stats,
     /// The plain integration, parked while the point is out of its plain lane (`place` is not
     /// `Plain`: queued, or in a Lyapunov run).
@@ -215,12 +216,6 @@ struct Slot {
     parked_from: usize,
     /// The parked integration's counters.
     main_stats: Stats,
-    previous: Vec<f64>,
-    current: Vec<f64>,
-    joint: Vec<f64>,
-    /// The state at the end of the last transient (`PointReport::handover`).
-    transient_end: Vec<f64>,
-    record: Vec<f64>,
     series: TimeSeries,
     short: Benettin,
     long: Option<Benettin>,
@@ -228,8 +223,6 @@ struct Slot {
     tangent: Vec<f64>,
     /// The point's model (for the record's judgements, and for the lanes it moves to).
     model: Option<BevelGear>,
-    /// The orbit check of the record, written into the report after the label.
-    orbit: Option<RecordOrbit>,
 }
 
 /// One batch of `W` lanes and which slot occupies each lane.
@@ -450,7 +443,6 @@ impl<const P: usize> Lanes<P> {
             state_bound: s.bound,
         };
         let samples = s.record_periods as usize * s.samples_per_period as usize;
-        let block = s.transient_block as usize * N;
         let mut slots = Vec::with_capacity(POINTS);
         for _ in 0..POINTS {
             let period = 1.0;
@@ -461,18 +453,11 @@ impl<const P: usize> Lanes<P> {
                 report: PointReport::starting(N, &[0.0; N]),
                 strobe: Strobe::new(0.0, period).expect("a unit period is valid"),
                 run: None,
-                used: 0,
-                periodic_only: false,
-                lyapunov_stats: Stats::default(),
+                pipeline: Pipeline::new(s, N),
                 run_stats: Stats::default(),
                 main: LaneSnapshot::new(N),
                 parked_from: 0,
                 main_stats: Stats::default(),
-                previous: Vec::with_capacity(block),
-                current: Vec::with_capacity(block),
-                joint: Vec::with_capacity(2 * block),
-                transient_end: Vec::with_capacity(N),
-                record: Vec::with_capacity(s.record_periods as usize * N),
                 series: TimeSeries::new(N, s.samples_per_period as usize, &[MESH_X], &[])
                     .map_err(|_| AnalysisError::Settings("samples_per_period must be positive"))?,
                 short: Benettin::new(&ls(s.lyapunov_block_periods), N, 1),
@@ -481,7 +466,6 @@ impl<const P: usize> Lanes<P> {
                 }),
                 tangent: vec![0.0; if s.lyapunov { NV } else { N }],
                 model: None,
-                orbit: None,
             });
         }
         Ok(Lanes {
@@ -716,16 +700,13 @@ impl<const P: usize> Lanes<P> {
         analyzer.analyze(gear, y0)
     }
 
-    fn evidence(&self) -> Evidence<'_> {
-        Evidence::new(&self.settings, N, self.rel, self.abs)
-    }
-
     /// Start slot `s` on a point in plain lane `l` (its model already in the batch), as
     /// `Analyzer::analyze` begins.
     fn start(&mut self, s: usize, l: usize, gear: BevelGear, y0: &[f64]) {
         let slot = &mut self.slots[s];
         slot.report = PointReport::starting(N, y0);
         slot.model = None;
+        let forced = gear.forcing_period().is_some();
         let period = gear
             .forcing_period()
             .unwrap_or(self.settings.unforced_interval);
@@ -740,21 +721,51 @@ impl<const P: usize> Lanes<P> {
             }
         }
         slot.model = Some(gear);
-        slot.orbit = None;
-        slot.used = 0;
-        slot.periodic_only = false;
-        slot.lyapunov_stats = Stats::default();
         slot.place = Place::Plain(l);
         self.plain.owner[l] = Some(s);
         self.plain.stepper.reset_lane(l, 0.0, y0, N);
-        self.begin_transient(s, l);
+        let next = slot.pipeline.start(&mut slot.report, forced);
+        self.advance(s, next);
+    }
+
+    /// Do what slot `s`'s pipeline asks for next, from the lane it holds.
+    fn advance(&mut self, s: usize, next: Next) {
+        let place = self.slots[s].place;
+        match (next, place) {
+            (Next::Block, Place::Plain(l)) => self.begin_transient(s, l),
+            // The retried transient, after a Lyapunov run: back to a plain lane.
+            (Next::Block, _) => {
+                self.release_lane(s);
+                self.slots[s].phase = Phase::Transient;
+                self.queue(s, true);
+            }
+            (Next::Record, Place::Plain(l)) => self.begin_record(s, l),
+            (Next::Lyapunov, Place::Plain(l)) => self.leave_plain(s, l),
+            (Next::LongLyapunov, Place::Variational(_)) => self.begin_long(s),
+            (Next::Done, _) => {
+                let stats = self.main_stats(s);
+                let slot = &mut self.slots[s];
+                let mut report =
+                    std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
+                report.stats = stats;
+                report.stats += slot.pipeline.side_stats();
+                self.finish(s, report);
+            }
+            // A record or a Lyapunov run asked for from a lane it cannot run in: the pipeline
+            // asks for them only after a transient block, a record and a short run, in the
+            // lanes those run in.
+            (next, place) => {
+                let slot = &mut self.slots[s];
+                let mut report =
+                    std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
+                report.note = Some(format!("batched analysis: {next:?} asked for in {place:?}"));
+                self.finish(s, report);
+            }
+        }
     }
 
     fn begin_transient(&mut self, s: usize, l: usize) {
-        let slot = &mut self.slots[s];
-        slot.phase = Phase::Transient;
-        slot.report.settled = false;
-        slot.previous.clear();
+        self.slots[s].phase = Phase::Transient;
         self.begin_block(s, l);
     }
 
@@ -762,8 +773,10 @@ impl<const P: usize> Lanes<P> {
         let t = self.plain.stepper.t(l);
         let block = self.settings.transient_block as usize;
         let slot = &mut self.slots[s];
-        slot.current.clear();
-        slot.run = Some(slot.strobe.begin(N, t, block, &mut slot.current, None));
+        slot.run = Some(
+            slot.strobe
+                .begin(N, t, block, &mut slot.pipeline.current, None),
+        );
         self.next_target(s, l);
     }
 
@@ -773,11 +786,13 @@ impl<const P: usize> Lanes<P> {
         let slot = &mut self.slots[s];
         slot.phase = Phase::Record;
         slot.series.clear();
-        slot.record.clear();
-        slot.run = Some(
-            slot.strobe
-                .begin(N, t, periods, &mut slot.record, Some(&mut slot.series)),
-        );
+        slot.run = Some(slot.strobe.begin(
+            N,
+            t,
+            periods,
+            &mut slot.pipeline.record,
+            Some(&mut slot.series),
+        ));
         self.next_target(s, l);
     }
 
@@ -801,9 +816,9 @@ impl<const P: usize> Lanes<P> {
                 self.plain.stepper.y_into(l, &mut self.y);
                 let slot = &mut self.slots[s];
                 let points = if slot.phase == Phase::Record {
-                    &mut slot.record
+                    &mut slot.pipeline.record
                 } else {
-                    &mut slot.current
+                    &mut slot.pipeline.current
                 };
                 if let Some(run) = slot.run.as_mut() {
                     run.reached(&self.y[..N], points);
@@ -817,114 +832,52 @@ impl<const P: usize> Lanes<P> {
     }
 
     /// A transient block or the record of slot `s` (plain lane `l`) ended (all periods done, or
-    /// the integration stopped).
+    /// the integration stopped): judged by its pipeline.
     fn stretch_done(&mut self, s: usize, l: usize, reason: StopReason) {
         self.plain.stepper.y_into(l, &mut self.y);
         let t = self.plain.stepper.t(l);
-        let st = self.settings;
-        let bound = st.bound;
-        match self.slots[s].phase {
+        let settings = self.settings;
+        let post = Evidence::new(&settings, N, self.rel, self.abs);
+        let slot = &mut self.slots[s];
+        let y = &self.y[..N];
+        // The source hears of a final state after this batch call (`hand_out`); the batch
+        // starts no point from a provisional one.
+        let mut handed = false;
+        let mut on_handover = |h: Handover<'_>| handed |= matches!(h, Handover::Final(_));
+        let result = match slot.phase {
             Phase::Transient => {
-                let block = st.transient_block;
-                let slot = &mut self.slots[s];
-                slot.used += block;
-                slot.report.transient_periods = slot.used;
-                if let Err(f) = check_stretch(reason, &slot.current, &self.y[..N], bound, t) {
-                    return self.fail(s, l, f);
-                }
-                let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
-                let slot = &mut self.slots[s];
-                let settled = !slot.previous.is_empty()
-                    && evidence.blocks_agree(
-                        &slot.previous,
-                        &slot.current,
-                        &mut slot.joint,
-                        slot.periodic_only,
-                    );
-                if settled || slot.used + block > st.max_transient_periods {
-                    // As `Analyzer::analyze_with`: under `HandoverRule::TransientEnd` this is
-                    // what the next point of a continuation starts from.
-                    slot.report.settled = settled;
-                    slot.transient_end.clear();
-                    slot.transient_end.extend_from_slice(&self.y[..N]);
-                    return self.begin_record(s, l);
-                }
-                std::mem::swap(&mut slot.previous, &mut slot.current);
-                self.begin_block(s, l);
+                slot.pipeline
+                    .block_done(&post, &mut slot.report, reason, y, t, &mut on_handover)
             }
             Phase::Record => {
-                let slot = &mut self.slots[s];
-                if let Err(f) = check_stretch(reason, &slot.record, &self.y[..N], bound, t) {
-                    return self.fail(s, l, f);
-                }
-                let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
                 let Some(model) = slot.model.as_ref() else {
                     return;
                 };
-                let outcome = evidence.finish_record(
+                slot.pipeline.record_done(
+                    &post,
                     model,
-                    &slot.record,
+                    &mut slot.report,
+                    reason,
                     slot.series.column(0),
-                    &self.y[..N],
+                    y,
                     t,
                     &mut self.spectrum,
                     &mut self.peaks,
-                    &mut slot.report,
-                );
-                if let Err(f) = outcome {
-                    return self.fail(s, l, f);
-                }
-                // As `Analyzer::analyze_with`: the state is handed over unless the transient
-                // may still be retried.
-                let evidence = Evidence::new(&self.settings, N, self.rel, self.abs);
-                let slot = &mut self.slots[s];
-                if !evidence.may_retry(&slot.report, slot.used, slot.periodic_only) {
-                    slot.report.handover =
-                        handover_state(&self.settings, &slot.report, &slot.transient_end);
-                    self.handed.push(s);
-                }
-                // The orbit check, as in `Analyzer::analyze_with`: the point stays in its plain
-                // lane while its orbit is refined; λ from the multipliers skips the Lyapunov run.
-                slot.orbit = slot.model.as_ref().and_then(|m| {
-                    record_orbit(&self.settings, self.shooting.as_mut(), m, &slot.report)
-                });
-                if let Some(o) = &slot.orbit {
-                    slot.lyapunov_stats += o.stats();
-                }
-                let from_orbit = exponents_from_orbit(
-                    &self.settings,
-                    slot.orbit.as_ref(),
-                    &mut slot.report,
+                    self.shooting.as_mut(),
                     &mut self.exponents,
-                );
-                if from_orbit {
-                    self.decide(s, None);
-                } else if self.settings.lyapunov {
-                    self.leave_plain(s, l);
-                } else {
-                    self.decide(s, None);
-                }
+                    &mut on_handover,
+                )
             }
-            _ => {}
-        }
-    }
-
-    /// A transient or record failure: the point ends `unbounded` or `unconverged`.
-    fn fail(&mut self, s: usize, l: usize, f: Failure) {
-        self.plain.stepper.y_into(l, &mut self.y);
-        let stats = self.plain.stepper.stats(l);
-        let slot = &mut self.slots[s];
-        let mut report = std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
-        report.stats = stats;
-        report.stats += slot.lyapunov_stats;
-        let (regime, note) = match f {
-            Failure::Unbounded(n) => (Regime::Unbounded, n),
-            Failure::Unconverged(n) => (Regime::Unconverged, n),
+            _ => return,
         };
-        report.regime = regime;
-        report.note = Some(note);
-        report.final_state = self.y[..N].to_vec();
-        self.finish(s, report);
+        let next = result.unwrap_or_else(|f| {
+            slot.pipeline.fail(&mut slot.report, f, y);
+            Next::Done
+        });
+        if handed {
+            self.handed.push(s);
+        }
+        self.advance(s, next);
     }
 
     /// The record of slot `s` is judged: park its plain integration (lane `l`), free the lane,
@@ -1101,50 +1054,32 @@ impl<const P: usize> Lanes<P> {
         batch.stepper.set_target(l, t0 + dt);
     }
 
-    /// A Lyapunov run ended: the exponent into the report, as `Analyzer::analyze` step (d).
+    /// A Lyapunov run of slot `s` ended (`long`: the longer repeat): judged by its pipeline.
     fn lyapunov_done(&mut self, s: usize, long: bool, result: Result<(), LyapunovError>) {
-        let st = self.settings;
+        let settings = self.settings;
+        let post = Evidence::new(&settings, N, self.rel, self.abs);
         let slot = &mut self.slots[s];
-        slot.lyapunov_stats += slot.run_stats;
+        slot.pipeline.add_stats(slot.run_stats);
         slot.run_stats = Stats::default();
-        if long {
-            if result.is_ok() {
-                let b = slot.long.as_ref().expect("a long run is configured");
-                slot.report.lyapunov_max = b.exponents()[0];
-                slot.report.lyapunov_error = b.errors()[0];
-            }
-            return self.decide(s, None);
+        let mut handed = false;
+        let mut on_handover = |h: Handover<'_>| handed |= matches!(h, Handover::Final(_));
+        let next = if long {
+            let estimate = result
+                .ok()
+                .and(slot.long.as_ref())
+                .map(|b| (b.exponents(), b.errors()));
+            slot.pipeline
+                .long_done(&post, &mut slot.report, estimate, &mut on_handover)
+        } else {
+            let short = &slot.short;
+            let result = result.map(|()| (short.exponents(), short.errors()));
+            slot.pipeline
+                .lyapunov_done(&post, &mut slot.report, result, &mut on_handover)
+        };
+        if handed {
+            self.handed.push(s);
         }
-        match result {
-            Ok(()) => {
-                slot.report.lyapunov_max = slot.short.exponents()[0];
-                slot.report.lyapunov_error = slot.short.errors()[0];
-                let band = st.zero_band(slot.report.lyapunov_error, slot.report.section_period);
-                if slot.long.is_some()
-                    && slot.report.period.is_none()
-                    && slot.report.lyapunov_max.abs() <= band
-                {
-                    return self.begin_long(s);
-                }
-                self.decide(s, None)
-            }
-            Err(e @ LyapunovError::Unbounded { .. })
-            | Err(
-                e @ LyapunovError::Integration {
-                    reason: StopReason::NonFinite,
-                    ..
-                },
-            ) => {
-                let mut report =
-                    std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
-                report.stats = self.main_stats(s);
-                report.stats += self.slots[s].lyapunov_stats;
-                report.regime = Regime::Unbounded;
-                report.note = Some(format!("during the Lyapunov run: {e}"));
-                self.finish(s, report);
-            }
-            Err(e) => self.decide(s, Some(format!("no Lyapunov exponent: {e}"))),
-        }
+        self.advance(s, next);
     }
 
     /// The plain integration's counters of slot `s` (parked, or live in its plain lane).
@@ -1154,44 +1089,6 @@ impl<const P: usize> Lanes<P> {
             Place::Plain(l) => self.plain.stepper.stats(l),
             Place::Variational(_) | Place::Off => slot.main_stats,
         }
-    }
-
-    /// After the evidence is in: retry a contracting but not repeating transient, or label.
-    fn decide(&mut self, s: usize, lyapunov_note: Option<String>) {
-        let st = self.settings;
-        let retries = {
-            let slot = &self.slots[s];
-            self.evidence()
-                .retries(&slot.report, slot.used, slot.periodic_only)
-        };
-        let slot = &mut self.slots[s];
-        if retries {
-            slot.used += st.record_periods;
-            slot.periodic_only = true;
-            slot.report.lyapunov_max = f64::NAN;
-            slot.report.lyapunov_error = f64::NAN;
-            slot.report.lyapunov_spectrum = None;
-            // Without a Lyapunov run the point is still in its plain lane.
-            if let Place::Plain(l) = slot.place {
-                return self.begin_transient(s, l);
-            }
-            self.release_lane(s);
-            self.slots[s].phase = Phase::Transient;
-            return self.queue(s, true);
-        }
-        let stats = self.main_stats(s);
-        let slot = &mut self.slots[s];
-        let mut report = std::mem::replace(&mut slot.report, PointReport::starting(N, &[0.0; N]));
-        if report.handover.is_none() {
-            // Not retried: the state is final now.
-            report.handover = handover_state(&self.settings, &report, &slot.transient_end);
-        }
-        report.stats = stats;
-        report.stats += slot.lyapunov_stats;
-        let orbit = slot.orbit.take();
-        self.evidence().label(&mut report, lyapunov_note);
-        apply_orbit(&self.settings, orbit, &mut report);
-        self.finish(s, report);
     }
 
     /// Slot `s` is done: its lane freed, its report handed out after the batch call.
@@ -1204,7 +1101,6 @@ impl<const P: usize> Lanes<P> {
         slot.phase = Phase::Idle;
         slot.run = None;
         slot.model = None;
-        slot.orbit = None;
         self.done[s] = Some(report);
     }
 

@@ -2,7 +2,8 @@
 //!
 //! An [`Analyzer`] holds every buffer the analysis needs (integrators, FFT plan, QR scratch,
 //! point buffers); a worker thread creates one and reuses it for many points. The pipeline of
-//! [`Analyzer::analyze`]:
+//! [`Analyzer::analyze`] (its phases and decisions are one state machine, `crate::pipeline`,
+//! which the batched [`crate::batch::LaneAnalyzer`] drives too):
 //!
 //! 1. **Transient**, judged from the data: integrate blocks of `transient_block` section periods
 //!    (the forcing period `T`, or `unforced_interval` for unforced models) and compare each block
@@ -60,13 +61,14 @@
 //! plot) is not part of it.
 
 use crate::contact::contact_shares;
-use crate::integrate::{AnyStepper, Settings, Stats, Stepper, StopReason};
+use crate::integrate::{AnyStepper, Settings, Stepper, StopReason};
 use crate::lyapunov::{Lyapunov, LyapunovError, LyapunovSettings};
 use crate::model::bevel::BevelGear;
 use crate::model::family::Built;
 use crate::model::Model;
 use crate::orbit::{OrbitSettings, RecordOrbit, Shooting};
 use crate::period::{detect_period, repeat_error, tolerance};
+use crate::pipeline::{Next, Pipeline};
 use crate::report::{PointReport, Regime, SpectralPeak};
 use crate::section::{Strobe, TimeSeries};
 use crate::spectrum::{Spectrum, SpectrumError};
@@ -258,15 +260,10 @@ pub struct Analyzer {
     /// The longer run for inconclusive points (`lyapunov_extend`), and its start state.
     lyapunov_long: Option<Lyapunov>,
     long_start: Vec<f64>,
-    /// The state at the end of the last transient: what a continuation's next point starts
-    /// from (`PointReport::handover`).
-    transient_end: Vec<f64>,
+    /// The point's phases, decisions and point buffers (shared with the batched analysis).
+    pipeline: Pipeline,
     spectrum: Spectrum,
     series: Option<TimeSeries>,
-    previous: Vec<f64>,
-    current: Vec<f64>,
-    joint: Vec<f64>,
-    record: Vec<f64>,
     peaks: Vec<SpectralPeak>,
     /// The orbit check's shooting scratch (`None`: [`OrbitCheck::Off`], or a model shape
     /// shooting cannot take), and its exponents.
@@ -414,7 +411,6 @@ impl Analyzer {
             None
         };
         let samples = s.record_periods as usize * s.samples_per_period as usize;
-        let block = s.transient_block as usize * dim;
         Ok(Analyzer {
             settings: *s,
             dim,
@@ -423,13 +419,9 @@ impl Analyzer {
             lyapunov,
             lyapunov_long,
             long_start: Vec::with_capacity(dim * (1 + s.lyapunov_exponents)),
-            transient_end: Vec::with_capacity(dim),
+            pipeline: Pipeline::new(s, dim),
             spectrum: Spectrum::new(samples)?,
             series: None,
-            previous: Vec::with_capacity(block),
-            current: Vec::with_capacity(block),
-            joint: Vec::with_capacity(2 * block),
-            record: Vec::with_capacity(s.record_periods as usize * dim),
             peaks: Vec::with_capacity(s.spectrum_peaks),
             shooting: orbit_shooting(s, dim, n_events),
             exponents: Vec::with_capacity(s.lyapunov_exponents),
@@ -517,8 +509,9 @@ impl Analyzer {
         report
     }
 
-    /// The pipeline of [`Analyzer::analyze_with`]; `handover` gets at most one final state, and
-    /// the caller hands over the final state if it did not.
+    /// The pipeline of [`Analyzer::analyze_with`], driven by integrating at once what the
+    /// point's [`Pipeline`] asks for; `handover` gets at most one final state, and the caller
+    /// hands over the final state if it did not.
     fn analysis<M: Model + ?Sized>(
         &mut self,
         model: &M,
@@ -554,248 +547,105 @@ impl Analyzer {
             }
         };
         self.stepper.reset(0.0, y0);
-        let mut used = 0u32;
-        let mut periodic_only = false;
-        let mut lyapunov_stats = Stats::default();
-        let early = self.settings.handover == HandoverRule::TransientEnd;
+        let settings = self.settings;
+        let post = Evidence::new(&settings, self.dim, self.rel, self.abs);
+        let pipeline = &mut self.pipeline;
+        let mut next = pipeline.start(&mut report, model.forcing_period().is_some());
         loop {
-            let outcome = self
-                .transient(model, &mut strobe, &mut used, periodic_only, &mut report)
-                .and_then(|()| {
-                    // Under `HandoverRule::TransientEnd` this is the state a continuation's
-                    // next point starts from, unless the record fails or the transient is
-                    // retried: hand it over now, provisionally (once), so the next point can
-                    // start while this one records.
-                    self.transient_end.clear();
-                    self.transient_end.extend_from_slice(self.stepper.y());
-                    if early && !periodic_only {
-                        handover(Handover::Provisional(&self.transient_end));
-                    }
-                    self.record(model, &mut strobe, &mut report)
-                });
-            if let Err(f) = outcome {
-                report.stats = self.stepper.stats();
-                report.stats += lyapunov_stats;
-                let (regime, note) = match f {
-                    Failure::Unbounded(n) => (Regime::Unbounded, n),
-                    Failure::Unconverged(n) => (Regime::Unconverged, n),
-                };
-                report.regime = regime;
-                report.note = Some(note);
-                report.final_state = self.stepper.y().to_vec();
-                return report;
-            }
-            // The record is judged. Unless the transient may still be retried (which only
-            // the Lyapunov run decides), the state the next point starts from is final: hand
-            // it over, so the next point can start while this one measures λ. Most points
-            // that may be retried are not (chaos, tori): the next point may start from their
-            // state already, provisionally, at the risk of being redone.
-            let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
-            if !post.may_retry(&report, used, periodic_only) {
-                report.handover = handover_state(&self.settings, &report, &self.transient_end);
-                handover(Handover::Final(report.handover.as_deref()));
-            } else if !early {
-                handover(Handover::Provisional(&report.final_state));
-            }
-
-            // The orbit check: a periodic record's orbit refined, λ from its multipliers where
-            // it confirms the record.
-            let orbit = record_orbit(&self.settings, self.shooting.as_mut(), model, &report);
-            if let Some(o) = &orbit {
-                lyapunov_stats += o.stats();
-            }
-            let from_orbit = exponents_from_orbit(
-                &self.settings,
-                orbit.as_ref(),
-                &mut report,
-                &mut self.exponents,
-            );
-
-            // (d) Largest exponent(s), from the end of the record.
-            let mut lyapunov_note = None;
-            if let Some(l) = self.lyapunov.as_mut().filter(|_| !from_orbit) {
-                let t_end = self.stepper.t();
-                let result = l.run(model, t_end, self.stepper.y());
-                lyapunov_stats += l.stats();
-                match result {
-                    Ok(()) => {
-                        report.lyapunov_max = l.exponents()[0];
-                        report.lyapunov_error = l.errors()[0];
-                        if l.exponents().len() > 1 {
-                            report.lyapunov_spectrum = Some(l.exponents().to_vec());
-                        }
-                        // Inconclusive (no period, λ inside its band): measure longer, on from
-                        // where the first run ended.
-                        let band = self
-                            .settings
-                            .zero_band(report.lyapunov_error, report.section_period);
-                        if let Some(long) = self.lyapunov_long.as_mut() {
-                            if report.period.is_none() && report.lyapunov_max.abs() <= band {
-                                self.long_start.clear();
-                                self.long_start.extend_from_slice(l.final_state());
-                                let t1 = l.final_time();
-                                let r = long.run(model, t1, &self.long_start[..self.dim]);
-                                lyapunov_stats += long.stats();
-                                if r.is_ok() {
-                                    report.lyapunov_max = long.exponents()[0];
-                                    report.lyapunov_error = long.errors()[0];
-                                    if long.exponents().len() > 1 {
-                                        report.lyapunov_spectrum = Some(long.exponents().to_vec());
-                                    }
-                                }
+            next = match next {
+                Next::Block => {
+                    let block = settings.transient_block as usize;
+                    let reason =
+                        strobe.run(&mut self.stepper, model, block, &mut pipeline.current, None);
+                    let (y, t) = (self.stepper.y(), self.stepper.t());
+                    pipeline
+                        .block_done(&post, &mut report, reason, y, t, handover)
+                        .unwrap_or_else(|f| {
+                            pipeline.fail(&mut report, f, y);
+                            Next::Done
+                        })
+                }
+                Next::Record => {
+                    let component = model.mesh().map_or(0, |m| m.displacement);
+                    let fits = self
+                        .series
+                        .as_ref()
+                        .is_some_and(|ts| ts.components() == [component]);
+                    if !fits {
+                        match TimeSeries::new(
+                            self.dim,
+                            settings.samples_per_period as usize,
+                            &[component],
+                            &[],
+                        ) {
+                            Ok(ts) => self.series = Some(ts),
+                            Err(e) => {
+                                let f = Failure::Unconverged(format!("time series: {e}"));
+                                pipeline.fail(&mut report, f, self.stepper.y());
+                                break;
                             }
                         }
                     }
-                    Err(e @ LyapunovError::Unbounded { .. })
-                    | Err(
-                        e @ LyapunovError::Integration {
-                            reason: StopReason::NonFinite,
-                            ..
-                        },
-                    ) => {
-                        report.stats = self.stepper.stats();
-                        report.stats += lyapunov_stats;
-                        report.regime = Regime::Unbounded;
-                        report.note = Some(format!("during the Lyapunov run: {e}"));
-                        return report;
-                    }
-                    Err(e) => lyapunov_note = Some(format!("no Lyapunov exponent: {e}")),
+                    let series = self.series.as_mut().expect("built above");
+                    series.clear();
+                    let reason = strobe.run(
+                        &mut self.stepper,
+                        model,
+                        settings.record_periods as usize,
+                        &mut pipeline.record,
+                        Some(series),
+                    );
+                    let (y, t) = (self.stepper.y(), self.stepper.t());
+                    pipeline
+                        .record_done(
+                            &post,
+                            model,
+                            &mut report,
+                            reason,
+                            series.column(0),
+                            y,
+                            t,
+                            &mut self.spectrum,
+                            &mut self.peaks,
+                            self.shooting.as_mut(),
+                            &mut self.exponents,
+                            handover,
+                        )
+                        .unwrap_or_else(|f| {
+                            pipeline.fail(&mut report, f, y);
+                            Next::Done
+                        })
                 }
-            }
-
-            // A contracting response that does not repeat yet was cut off by the aperiodic
-            // agreement test: go on with the transient, now waiting for a repeating sequence.
-            let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
-            if post.retries(&report, used, periodic_only) {
-                used += self.settings.record_periods;
-                periodic_only = true;
-                report.lyapunov_max = f64::NAN;
-                report.lyapunov_error = f64::NAN;
-                report.lyapunov_spectrum = None;
-                continue;
-            }
-            if report.handover.is_none() {
-                // Not retried: the state is final now.
-                report.handover = handover_state(&self.settings, &report, &self.transient_end);
-                handover(Handover::Final(report.handover.as_deref()));
-            }
-            report.stats = self.stepper.stats();
-            report.stats += lyapunov_stats;
-            self.label(&mut report, lyapunov_note);
-            if model.forcing_period().is_none() {
-                unforced_label(&mut report);
-            }
-            apply_orbit(&self.settings, orbit, &mut report);
-            return report;
+                // (The runs exist whenever the pipeline asks for them: a Lyapunov run only
+                // with λ on, a longer one only with `lyapunov_extend` > 1; without one the
+                // point is decided without λ.)
+                Next::Lyapunov => match self.lyapunov.as_mut() {
+                    Some(l) => {
+                        let result = l.run(model, self.stepper.t(), self.stepper.y());
+                        pipeline.add_stats(l.stats());
+                        let result = result.map(|()| (l.exponents(), l.errors()));
+                        pipeline.lyapunov_done(&post, &mut report, result, handover)
+                    }
+                    None => pipeline.long_done(&post, &mut report, None, handover),
+                },
+                Next::LongLyapunov => match (self.lyapunov.as_ref(), self.lyapunov_long.as_mut()) {
+                    (Some(l), Some(long)) => {
+                        // On from where the short run ended.
+                        self.long_start.clear();
+                        self.long_start.extend_from_slice(l.final_state());
+                        let r = long.run(model, l.final_time(), &self.long_start[..self.dim]);
+                        pipeline.add_stats(long.stats());
+                        let result = r.ok().map(|()| (long.exponents(), long.errors()));
+                        pipeline.long_done(&post, &mut report, result, handover)
+                    }
+                    _ => pipeline.long_done(&post, &mut report, None, handover),
+                },
+                Next::Done => break,
+            };
         }
-    }
-
-    /// (a) Transient blocks from the stepper's state until two successive blocks agree (only
-    /// by repeating, when `periodic_only`) or the budget is spent; `used` counts the periods.
-    fn transient<M: Model + ?Sized>(
-        &mut self,
-        model: &M,
-        strobe: &mut Strobe,
-        used: &mut u32,
-        periodic_only: bool,
-        report: &mut PointReport,
-    ) -> Result<(), Failure> {
-        let s = self.settings;
-        let block = s.transient_block as usize;
-        report.settled = false;
-        self.previous.clear();
-        loop {
-            self.current.clear();
-            let reason = strobe.run(&mut self.stepper, model, block, &mut self.current, None);
-            *used += s.transient_block;
-            report.transient_periods = *used;
-            check_stretch(
-                reason,
-                &self.current,
-                self.stepper.y(),
-                s.bound,
-                self.stepper.t(),
-            )?;
-            if !self.previous.is_empty() && self.blocks_agree(periodic_only) {
-                report.settled = true;
-                return Ok(());
-            }
-            if *used + s.transient_block > s.max_transient_periods {
-                return Ok(());
-            }
-            std::mem::swap(&mut self.previous, &mut self.current);
-        }
-    }
-
-    /// (b) record, (c) period, (e) spectrum, (f) contact and ranges into `report`.
-    fn record<M: Model + ?Sized>(
-        &mut self,
-        model: &M,
-        strobe: &mut Strobe,
-        report: &mut PointReport,
-    ) -> Result<(), Failure> {
-        let s = self.settings;
-        let dim = self.dim;
-        let bound = s.bound;
-        let component = model.mesh().map_or(0, |m| m.displacement);
-        let rebuild = self
-            .series
-            .as_ref()
-            .is_none_or(|ts| ts.components() != [component]);
-        if rebuild {
-            self.series = Some(
-                TimeSeries::new(dim, s.samples_per_period as usize, &[component], &[])
-                    .map_err(|e| Failure::Unconverged(format!("time series: {e}")))?,
-            );
-        }
-        let series = self.series.as_mut().expect("built above");
-        series.clear();
-        self.record.clear();
-        let reason = strobe.run(
-            &mut self.stepper,
-            model,
-            s.record_periods as usize,
-            &mut self.record,
-            Some(series),
-        );
-        check_stretch(
-            reason,
-            &self.record,
-            self.stepper.y(),
-            bound,
-            self.stepper.t(),
-        )?;
-        let xn = series.column(0);
-        let t = self.stepper.t();
-        let post = Evidence::new(&s, dim, self.rel, self.abs);
-        post.finish_record(
-            model,
-            &self.record,
-            xn,
-            self.stepper.y(),
-            t,
-            &mut self.spectrum,
-            &mut self.peaks,
-            report,
-        )
-    }
-
-    /// Whether the transient blocks `previous` and `current` agree (see the module doc); with
-    /// `periodic_only` only by repeating.
-    fn blocks_agree(&mut self, periodic_only: bool) -> bool {
-        let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
-        post.blocks_agree(
-            &self.previous,
-            &self.current,
-            &mut self.joint,
-            periodic_only,
-        )
-    }
-
-    /// The label from the evidence (rule in the module doc).
-    fn label(&self, report: &mut PointReport, lyapunov_note: Option<String>) {
-        let post = Evidence::new(&self.settings, self.dim, self.rel, self.abs);
-        post.label(report, lyapunov_note)
+        report.stats = self.stepper.stats();
+        report.stats += pipeline.side_stats();
+        report
     }
 }
 
@@ -890,7 +740,7 @@ pub(crate) fn apply_orbit(
 /// section: a limit cycle walks along itself and looks quasi-periodic, an equilibrium repeats
 /// and looks like period 1. Chaos (λ above its band) and blow-up are still what they are; any
 /// other label becomes `unconverged` with a note saying what is missing and what was measured.
-fn unforced_label(report: &mut PointReport) {
+pub(crate) fn unforced_label(report: &mut PointReport) {
     if matches!(report.regime, Regime::Periodic | Regime::QuasiPeriodic) {
         report.note = Some(format!(
             "unforced model: samples every {} τ are no Poincaré section, so periodic and \

@@ -54,6 +54,7 @@ pub mod lyapunov;
 pub mod model;
 pub mod orbit;
 pub mod period;
+mod pipeline;
 pub mod random;
 pub mod report;
 pub mod section;
