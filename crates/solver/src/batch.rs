@@ -34,11 +34,13 @@
 //! - the retried transient after a Lyapunov run frees the variational lane and queues for a
 //!   plain lane, where the snapshot is restored (into whichever plain lane is free).
 //!
-//! **Chains.** A continuation's next point starts from its predecessor's final state, which
-//! most points know once their first record is judged, long before their Lyapunov run ends.
-//! The analyzer tells the source then ([`PointSource::handed_over`]), so the next point can
-//! take a slot while its predecessor is still in the variational batch; a source with nothing
-//! ready yet answers [`Offer::Later`] and is asked again after the next hand-over or report.
+//! **Chains.** A continuation's next point starts from its predecessor's hand-over, which
+//! most points know once their first record is judged, long before their Lyapunov run ends,
+//! and points whose transient may still be retried (chaos, tori) know provisionally then.
+//! The analyzer tells the source at once ([`PointSource::handed_over`], the calls of
+//! [`Analyzer::analyze_with`]), so the next point can take a slot while its predecessor is
+//! still in the variational batch; a source with nothing ready yet answers [`Offer::Later`]
+//! and is asked again after the next hand-over or report.
 //!
 //! Each round places the queued points (first in, first out; before any new point), refills
 //! free plain lanes from the [`PointSource`] while slots are free, then runs *one* batch until
@@ -115,15 +117,17 @@ pub trait PointSource {
     /// not had a point yet), and `run` returns only once every slot has answered
     /// [`Offer::Never`] and no point is in flight, so a continuation always sees its end.
     fn next(&mut self, slot: usize) -> Offer;
-    /// The point in `slot` has its final state for a successor (`None`: it has none, e.g. it
-    /// blew up), before the rest of its analysis: the state [`PointReport::handover`] of its
-    /// report will carry. Called as soon as it is final, which for most points is once the
-    /// record is judged (see `Analyzer::analyze_with`; the batch starts no point from a
-    /// provisional state), and for a point whose transient may still be retried once λ has
-    /// decided, just before its report; a point that fails gets no call, only its report. The
-    /// default ignores it.
-    fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
-        let _ = (slot, state);
+    /// The point in `slot` hands over a state for a successor before the rest of its
+    /// analysis, exactly as [`Analyzer::analyze_with`] calls its callback for the point alone:
+    /// at most one [`Handover::Provisional`] (a state the successor may start from, to be
+    /// redone if the final one differs), then [`Handover::Final`] with the state
+    /// [`PointReport::handover`] of its report will carry (`None`: it has none, e.g. it blew
+    /// up). The final state comes as soon as it is known: for most points once the record is
+    /// judged, for a point whose transient may still be retried once λ has decided, just
+    /// before its report; a point that fails gets no final call, only its report. The calls
+    /// come after the batch run in which they arose. The default ignores them.
+    fn handed_over(&mut self, slot: usize, handover: Handover<'_>) {
+        let _ = (slot, handover);
     }
     /// The report of the point `slot` last took.
     fn finished(&mut self, slot: usize, report: PointReport);
@@ -223,6 +227,9 @@ struct Slot {
     tangent: Vec<f64>,
     /// The point's model (for the record's judgements, and for the lanes it moves to).
     model: Option<BevelGear>,
+    /// The state of the point's provisional hand-over, kept for the source until the batch
+    /// call ends.
+    provisional: Vec<f64>,
 }
 
 /// One batch of `W` lanes and which slot occupies each lane.
@@ -333,8 +340,9 @@ struct Lanes<const P: usize> {
     wait_variational: VecDeque<usize>,
     /// Reports of slots that finished during the last batch call, handed out afterwards.
     done: Vec<Option<PointReport>>,
-    /// Slots whose point handed over its final state during the last batch call, in order.
-    handed: Vec<usize>,
+    /// Slots whose point handed over during the last batch call, in order, and whether the
+    /// state was provisional (then it is in the slot's `provisional`).
+    handed: Vec<(usize, bool)>,
     /// The variational batch ran last (ties alternate).
     ran_variational: bool,
     spectrum: Spectrum,
@@ -466,6 +474,7 @@ impl<const P: usize> Lanes<P> {
                 }),
                 tangent: vec![0.0; if s.lyapunov { NV } else { N }],
                 model: None,
+                provisional: Vec::with_capacity(N),
             });
         }
         Ok(Lanes {
@@ -548,12 +557,16 @@ impl<const P: usize> Lanes<P> {
     /// Early hand-overs, then the reports of finished slots, to the source; the finished
     /// slots become the next ones asked.
     fn hand_out(&mut self, source: &mut dyn PointSource) {
-        for s in std::mem::take(&mut self.handed) {
-            let state = match &self.done[s] {
-                Some(r) => r.handover.as_deref(),
-                None => self.slots[s].report.handover.as_deref(),
+        for (s, provisional) in std::mem::take(&mut self.handed) {
+            let handover = if provisional {
+                Handover::Provisional(&self.slots[s].provisional)
+            } else {
+                Handover::Final(match &self.done[s] {
+                    Some(r) => r.handover.as_deref(),
+                    None => self.slots[s].report.handover.as_deref(),
+                })
             };
-            source.handed_over(s, state);
+            source.handed_over(s, handover);
         }
         // Reversed, so that the front of the free list is the lowest finished slot.
         for s in (0..POINTS).rev() {
@@ -840,10 +853,8 @@ impl<const P: usize> Lanes<P> {
         let post = Evidence::new(&settings, N, self.rel, self.abs);
         let slot = &mut self.slots[s];
         let y = &self.y[..N];
-        // The source hears of a final state after this batch call (`hand_out`); the batch
-        // starts no point from a provisional one.
-        let mut handed = false;
-        let mut on_handover = |h: Handover<'_>| handed |= matches!(h, Handover::Final(_));
+        // The source hears of hand-overs after this batch call (`hand_out`).
+        let mut on_handover = note_handover(s, &mut self.handed, &mut slot.provisional);
         let result = match slot.phase {
             Phase::Transient => {
                 slot.pipeline
@@ -874,9 +885,7 @@ impl<const P: usize> Lanes<P> {
             slot.pipeline.fail(&mut slot.report, f, y);
             Next::Done
         });
-        if handed {
-            self.handed.push(s);
-        }
+        drop(on_handover);
         self.advance(s, next);
     }
 
@@ -1061,8 +1070,7 @@ impl<const P: usize> Lanes<P> {
         let slot = &mut self.slots[s];
         slot.pipeline.add_stats(slot.run_stats);
         slot.run_stats = Stats::default();
-        let mut handed = false;
-        let mut on_handover = |h: Handover<'_>| handed |= matches!(h, Handover::Final(_));
+        let mut on_handover = note_handover(s, &mut self.handed, &mut slot.provisional);
         let next = if long {
             let estimate = result
                 .ok()
@@ -1076,9 +1084,7 @@ impl<const P: usize> Lanes<P> {
             slot.pipeline
                 .lyapunov_done(&post, &mut slot.report, result, &mut on_handover)
         };
-        if handed {
-            self.handed.push(s);
-        }
+        drop(on_handover);
         self.advance(s, next);
     }
 
@@ -1115,6 +1121,23 @@ impl<const P: usize> Lanes<P> {
             }
             Place::Off => {}
         }
+    }
+}
+
+/// The hand-over callback of slot `s`'s pipeline: each call queued in `handed` for the source
+/// (`LaneAnalyzer::hand_out`), a provisional state copied into `provisional` meanwhile.
+fn note_handover<'b>(
+    s: usize,
+    handed: &'b mut Vec<(usize, bool)>,
+    provisional: &'b mut Vec<f64>,
+) -> impl FnMut(Handover<'_>) + 'b {
+    move |h| match h {
+        Handover::Provisional(y) => {
+            provisional.clear();
+            provisional.extend_from_slice(y);
+            handed.push((s, true));
+        }
+        Handover::Final(_) => handed.push((s, false)),
     }
 }
 

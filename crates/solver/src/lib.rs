@@ -17,7 +17,8 @@
 //!   and returns a [`report::PointReport`] with its label. It owns all its scratch: build one
 //!   per thread and reuse it.
 //! - [`batch::LaneAnalyzer`] does the same for 8 points at once, one per SIMD lane, with the same
-//!   numbers.
+//!   numbers: both drive one state machine of the analysis's phases and decisions, and differ
+//!   only in how they integrate what it asks for.
 //! - [`attractor::Catalogue`] tells coexisting attractors apart, [`attractor::Labeller`] (and
 //!   [`attractor::LaneLabeller`], 8 at a time) places a start on one with early termination,
 //!   and [`attractor::survey`] combines them into basin fractions.

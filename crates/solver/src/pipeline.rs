@@ -54,8 +54,9 @@ pub(crate) struct Pipeline {
     /// Counters of the orbit check and of the Lyapunov runs the driver reports
     /// ([`Pipeline::add_stats`]); the driver adds those of its main integration.
     side_stats: Stats,
-    /// The previous and the current transient block's section points, and scratch for both.
-    pub(crate) previous: Vec<f64>,
+    /// The previous and the current transient block's section points (the driver fills
+    /// `current`), and scratch for both.
+    previous: Vec<f64>,
     pub(crate) current: Vec<f64>,
     joint: Vec<f64>,
     /// The record's section points.

@@ -5,7 +5,7 @@
 use gearsweep_solver::batch::{
     LaneAnalyzer, LaneCounters, Offer, PlainLanes, PointSource, LANES, POINTS,
 };
-use gearsweep_solver::classify::{AnalysisSettings, Analyzer, HandoverRule, OrbitCheck};
+use gearsweep_solver::classify::{AnalysisSettings, Analyzer, Handover, HandoverRule, OrbitCheck};
 use gearsweep_solver::integrate::Settings;
 use gearsweep_solver::model::bevel::BevelGear;
 use gearsweep_solver::model::params::BevelParams;
@@ -20,6 +20,20 @@ struct ListSource {
     current: [Option<usize>; POINTS],
     reports: Vec<Option<PointReport>>,
     slots_used: Vec<usize>,
+    /// Each point's hand-overs in order, as [`logged`] writes them; a point without a final
+    /// call gets its report's state at the end, as the engine's source does.
+    handed: Vec<Vec<Logged>>,
+}
+
+/// One hand-over: whether provisional, and the bits of the state.
+type Logged = (bool, Option<Vec<u64>>);
+
+fn logged(h: Handover<'_>) -> Logged {
+    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    match h {
+        Handover::Provisional(y) => (true, Some(bits(y))),
+        Handover::Final(y) => (false, y.map(bits)),
+    }
 }
 
 impl ListSource {
@@ -31,6 +45,7 @@ impl ListSource {
             current: [None; POINTS],
             reports: (0..n).map(|_| None).collect(),
             slots_used: vec![usize::MAX; n],
+            handed: vec![Vec::new(); n],
         }
     }
 }
@@ -47,9 +62,16 @@ impl PointSource for ListSource {
         self.slots_used[i] = slot;
         Offer::Point(Box::new(gear), y0)
     }
+    fn handed_over(&mut self, slot: usize, handover: Handover<'_>) {
+        let i = self.current[slot].expect("slot has a point");
+        self.handed[i].push(logged(handover));
+    }
     fn finished(&mut self, slot: usize, report: PointReport) {
         let i = self.current[slot].take().expect("slot had a point");
         assert!(self.reports[i].is_none(), "point {i} reported twice");
+        if !self.handed[i].iter().any(|(provisional, _)| !provisional) {
+            self.handed[i].push(logged(Handover::Final(report.handover.as_deref())));
+        }
         self.reports[i] = Some(report);
     }
 }
@@ -183,6 +205,52 @@ fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
     );
     assert!(want.iter().all(|r| r.orbit_checked));
     eprintln!("{from_orbit} of {periodic} periodic points took λ from the orbit");
+}
+
+/// The batch hands its source what the scalar analysis hands its callback, in the same order,
+/// under both hand-over rules: a provisional state where the successor may start early (the
+/// end of the first record of a point that may still be retried, or the end of the
+/// transient), then the final one.
+#[test]
+fn the_batch_hands_over_what_the_scalar_analysis_hands_over() {
+    let (settings, integration) = quick();
+    let points: Vec<_> = (0..LANES + 3)
+        .map(|i| {
+            let w = 1.5 + i as f64 / (LANES + 2) as f64;
+            (paper_at(w), vec![0.0; 14])
+        })
+        .collect();
+    for rule in [HandoverRule::Final, HandoverRule::TransientEnd] {
+        let settings = AnalysisSettings {
+            handover: rule,
+            ..settings
+        };
+        let want: Vec<Vec<Logged>> = points
+            .iter()
+            .map(|(m, y0)| {
+                let mut a = Analyzer::new(&settings, &integration, m.dim(), m.n_events())
+                    .expect("valid settings");
+                let mut log = Vec::new();
+                a.analyze_with(m, y0, &mut |h| log.push(logged(h)));
+                log
+            })
+            .collect();
+        let mut la = LaneAnalyzer::with_plain(&settings, &integration, PlainLanes::Full)
+            .expect("batchable settings");
+        let mut src = ListSource::new(points.clone());
+        la.run(&mut src);
+        for (i, (got, want)) in src.handed.iter().zip(&want).enumerate() {
+            assert_eq!(got, want, "{rule:?}: point {i}");
+        }
+        // Some points hand over provisionally first, and every point ends with one final call.
+        assert!(
+            want.iter().any(|log| log.len() == 2 && log[0].0),
+            "{rule:?}"
+        );
+        assert!(want
+            .iter()
+            .all(|log| log.iter().filter(|(p, _)| !p).count() == 1));
+    }
 }
 
 /// With the orbit check but λ from the Benettin run at every point (`OrbitCheck::Verify`), and

@@ -5,7 +5,11 @@
 //! (for most points the end of the first record; `PointSource::handed_over`), so one chain has
 //! several points in flight: its front in the plain batch (transient and record), the points
 //! before it in the variational batch (their Lyapunov runs). Only final states are handed
-//! over here (no provisional starts), so nothing is ever redone.
+//! over here (no provisional starts), so nothing is ever redone. Provisional starts, as the
+//! scalar path makes them, were measured slower wherever lanes are used: with 24 slots a
+//! chain ran up to 14 points ahead of a chaotic point's Lyapunov run, all redone when its
+//! transient was retried, and even one point of speculation per chain cost 9 % with 8 chains
+//! and 14 % with 32 (docs/performance.md, section 4).
 //!
 //! The rows are those of the scalar path ([`crate::chain`]) bit for bit: the
 //! chain bookkeeping is the same [`ChainRun`], and the batched analysis gives every point the
@@ -244,7 +248,11 @@ impl PointSource for Feeder<'_, '_> {
         }
     }
 
-    fn handed_over(&mut self, slot: usize, state: Option<&[f64]>) {
+    fn handed_over(&mut self, slot: usize, handover: Handover<'_>) {
+        // Final states only (module doc): starting from provisional ones was slower here.
+        let Handover::Final(state) = handover else {
+            return;
+        };
         let Some(f) = self.slots[slot].as_mut() else {
             return;
         };
