@@ -86,6 +86,17 @@ fn paper_at(omega: f64) -> BevelGear {
     gear(&p)
 }
 
+/// `n` points of the paper preset from the zero state, ω_h spread evenly over [1.5, 2.5]:
+/// period 1, the cascade, the quasi-periodic band and chaos.
+fn spread(n: usize) -> Vec<(BevelGear, Vec<f64>)> {
+    (0..n)
+        .map(|i| {
+            let w = 1.5 + i as f64 / (n - 1) as f64;
+            (paper_at(w), vec![0.0; 14])
+        })
+        .collect()
+}
+
 /// Debug text of a report: `{:?}` prints every f64 in its shortest round-trip form, so equal
 /// text means equal bits (NaN aside, which both sides print alike).
 fn text(r: &PointReport) -> String {
@@ -169,12 +180,7 @@ fn quick() -> (AnalysisSettings, Settings) {
 #[test]
 fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
     let (settings, integration) = quick();
-    let points: Vec<_> = (0..3 * LANES + 3)
-        .map(|i| {
-            let w = 1.5 + i as f64 / (3 * LANES + 2) as f64;
-            (paper_at(w), vec![0.0; 14])
-        })
-        .collect();
+    let points = spread(3 * LANES + 3);
     let want = scalar_reports(&points, &settings, &integration);
     let (got, slots, (batched, unbatched)) = batched_reports(&points, &settings, &integration);
     assert_eq!((batched, unbatched), (points.len() as u64, 0));
@@ -214,12 +220,7 @@ fn batched_reports_equal_the_scalar_ones_bit_for_bit() {
 #[test]
 fn the_batch_hands_over_what_the_scalar_analysis_hands_over() {
     let (settings, integration) = quick();
-    let points: Vec<_> = (0..LANES + 3)
-        .map(|i| {
-            let w = 1.5 + i as f64 / (LANES + 2) as f64;
-            (paper_at(w), vec![0.0; 14])
-        })
-        .collect();
+    let points = spread(LANES + 3);
     for rule in [HandoverRule::Final, HandoverRule::TransientEnd] {
         let settings = AnalysisSettings {
             handover: rule,
@@ -259,12 +260,7 @@ fn the_batch_hands_over_what_the_scalar_analysis_hands_over() {
 #[test]
 fn every_orbit_check_gives_the_scalar_reports() {
     let (settings, integration) = quick();
-    let points: Vec<_> = (0..LANES + 3)
-        .map(|i| {
-            let w = 1.5 + i as f64 / (LANES + 2) as f64;
-            (paper_at(w), vec![0.0; 14])
-        })
-        .collect();
+    let points = spread(LANES + 3);
     for check in [OrbitCheck::Verify, OrbitCheck::Off] {
         let settings = AnalysisSettings {
             orbit_check: check,
