@@ -7,8 +7,8 @@
 //! component-major in a [`Dop853Lanes`] batch (the model evaluated for all lanes by
 //! [`BevelLanes`]), and each point walks through the phases of [`Analyzer::analyze`] —
 //! transient blocks, record, Lyapunov run (and its longer repeat), the retried transient —
-//! driven by its own copy of the scalar analysis's state machine (`crate::pipeline`): the
-//! batch only integrates what that asks for, in its lanes.
+//! each driven by its own instance of the scalar analysis's state machine (`crate::pipeline`):
+//! the batch only integrates what that asks for, in its lanes.
 //!
 //! **Two batches.** With Lyapunov exponents on, a point's transient and record integrate the 14
 //! state components, its Lyapunov run 28 (the state and one tangent vector). One batch of 28
@@ -39,8 +39,9 @@
 //! and points whose transient may still be retried (chaos, tori) know provisionally then.
 //! The analyzer tells the source at once ([`PointSource::handed_over`], the calls of
 //! [`Analyzer::analyze_with`]), so the next point can take a slot while its predecessor is
-//! still in the variational batch; a source with nothing ready yet answers [`Offer::Later`]
-//! and is asked again after the next hand-over or report.
+//! still in the variational batch (the engine's source takes the final states only); a
+//! source with nothing ready yet answers [`Offer::Later`] and is asked again after the next
+//! hand-over or report.
 //!
 //! Each round places the queued points (first in, first out; before any new point), refills
 //! free plain lanes from the [`PointSource`] while slots are free, then runs *one* batch until
@@ -489,7 +490,8 @@ impl<const P: usize> Lanes<P> {
             wait_plain: VecDeque::with_capacity(POINTS),
             wait_variational: VecDeque::with_capacity(POINTS),
             done: (0..POINTS).map(|_| None).collect(),
-            handed: Vec::with_capacity(POINTS),
+            // A provisional and a final hand-over per slot at most, in one batch call.
+            handed: Vec::with_capacity(2 * POINTS),
             ran_variational: false,
             spectrum: Spectrum::new(samples)?,
             peaks: Vec::with_capacity(s.spectrum_peaks),
