@@ -79,7 +79,7 @@ use crate::model::bevel::BevelGear;
 use crate::model::lanes::{compatible, BevelLanes};
 use crate::model::Model;
 use crate::orbit::Shooting;
-use crate::pipeline::{Next, Pipeline};
+use crate::pipeline::{section, Next, Pipeline};
 use crate::report::{PointReport, SpectralPeak};
 use crate::section::{Strobe, StrobeRun, TimeSeries};
 use crate::spectrum::Spectrum;
@@ -722,14 +722,9 @@ impl<const P: usize> Lanes<P> {
         slot.report = PointReport::starting(N, y0);
         slot.model = None;
         let forced = gear.forcing_period().is_some();
-        let period = gear
-            .forcing_period()
-            .unwrap_or(self.settings.unforced_interval);
-        slot.report.section_period = period;
-        match Strobe::new(0.0, period) {
-            Ok(st) => slot.strobe = st,
-            Err(e) => {
-                slot.report.note = Some(format!("bad section period: {e}"));
+        match section(&self.settings, gear.forcing_period(), &mut slot.report) {
+            Some(st) => slot.strobe = st,
+            None => {
                 let report = std::mem::replace(&mut slot.report, PointReport::starting(N, y0));
                 self.done[s] = Some(report);
                 return;

@@ -68,9 +68,9 @@ use crate::model::family::Built;
 use crate::model::Model;
 use crate::orbit::{OrbitSettings, RecordOrbit, Shooting};
 use crate::period::{detect_period, repeat_error, tolerance};
-use crate::pipeline::{Next, Pipeline};
+use crate::pipeline::{section, Next, Pipeline};
 use crate::report::{PointReport, Regime, SpectralPeak};
-use crate::section::{Strobe, TimeSeries};
+use crate::section::TimeSeries;
 use crate::spectrum::{Spectrum, SpectrumError};
 
 /// A state handed to the next point of a continuation by [`Analyzer::analyze_with`].
@@ -535,16 +535,8 @@ impl Analyzer {
             report.note = Some("initial state is not finite".into());
             return report;
         }
-        let period = model
-            .forcing_period()
-            .unwrap_or(self.settings.unforced_interval);
-        report.section_period = period;
-        let mut strobe = match Strobe::new(0.0, period) {
-            Ok(s) => s,
-            Err(e) => {
-                report.note = Some(format!("bad section period: {e}"));
-                return report;
-            }
+        let Some(mut strobe) = section(&self.settings, model.forcing_period(), &mut report) else {
+            return report;
         };
         self.stepper.reset(0.0, y0);
         let settings = self.settings;

@@ -21,6 +21,7 @@ use crate::lyapunov::LyapunovError;
 use crate::model::Model;
 use crate::orbit::{RecordOrbit, Shooting};
 use crate::report::{PointReport, Regime, SpectralPeak};
+use crate::section::Strobe;
 use crate::spectrum::Spectrum;
 
 /// What a driver integrates next for a [`Pipeline`].
@@ -293,6 +294,21 @@ impl Pipeline {
         apply_orbit(s, self.orbit.take(), report);
         Next::Done
     }
+}
+
+/// The stroboscopic section of a new point whose model has forcing period `forcing` (`None`:
+/// unforced, sampled every `unforced_interval`): its period into the report, or `None` with a
+/// note there where no section can have that period.
+pub(crate) fn section(
+    settings: &AnalysisSettings,
+    forcing: Option<f64>,
+    report: &mut PointReport,
+) -> Option<Strobe> {
+    let period = forcing.unwrap_or(settings.unforced_interval);
+    report.section_period = period;
+    Strobe::new(0.0, period)
+        .map_err(|e| report.note = Some(format!("bad section period: {e}")))
+        .ok()
 }
 
 /// A Lyapunov run's exponents and errors into the report (the spectrum where there are more).
