@@ -131,18 +131,23 @@ fn event_location_keeps_high_order_on_the_dead_zone() {
     );
 }
 
-/// DOP853's AVX2 copy of the step loop gives the same numbers as the baseline x86-64
-/// copy, bit for bit. Rust never fuses `a·b + c` on its own, so the wider packing changes no
-/// rounding, and the fused multiply-adds the code asks for (`mul_add`: the stage sums, the
-/// model's support accelerations and polynomials) are one instruction in the AVX2 copy and an
-/// exactly rounded library call in the baseline one, so they round alike too:
-/// the polynomial model and the dead zone with events and frozen sides, over hundreds of steps
-/// from the zero state. (The tangent-vector stepper of `lyapunov` is the same `Dop853`.)
+/// DOP853's AVX2 and AVX-512 copies of the step loop give the same numbers as the baseline
+/// x86-64 copy, bit for bit. Rust never fuses `a·b + c` on its own, so the wider packing (blocks
+/// of 4 components in the AVX2 copy, of 8 in the AVX-512 one) changes no rounding, and the fused
+/// multiply-adds the code asks for (`mul_add`: the stage sums, the model's support accelerations
+/// and polynomials) are one instruction in the wide copies and an exactly rounded library call
+/// in the baseline one, so they round alike too: the polynomial model and the dead zone with
+/// events and frozen sides, over hundreds of steps from the zero state. (The tangent-vector
+/// stepper of `lyapunov` is the same `Dop853`, compared at 28 components in `dop853.rs`.)
 #[test]
 fn wide_and_baseline_step_loops_agree_bit_for_bit() {
     use gearsweep_solver::integrate::dop853::Dop853;
-    let probe = Dop853::new(&Settings::default(), DIM, 0).set_wide_kernels(true);
-    if !probe {
+    use gearsweep_solver::integrate::Kernels;
+    let copies: Vec<Kernels> = [Kernels::Baseline, Kernels::Avx2, Kernels::Avx512]
+        .into_iter()
+        .filter(|k| k.available())
+        .collect();
+    if copies.len() == 1 {
         eprintln!("this CPU has no AVX2 + FMA: only the baseline step loop exists here");
         return;
     }
@@ -150,28 +155,30 @@ fn wide_and_baseline_step_loops_agree_bit_for_bit() {
         let mut p = BevelParams::preset(preset).unwrap();
         p.omega_h = 1.96;
         let gear = BevelGear::new(&p).unwrap();
-        let run = |wide: bool| {
+        let run = |kernels: Kernels| {
             let mut st = Dop853::new(&Settings::default(), DIM, gear.n_events());
-            assert_eq!(st.set_wide_kernels(wide), wide);
+            assert_eq!(st.set_kernels(kernels), kernels);
             st.reset(0.0, &[0.0; DIM]);
             let mut strobe = Strobe::for_model(&gear, 0.0).unwrap();
-            // A dense series too, so the interpolant's own AVX2 copy is compared as well.
+            // A dense series too, so the interpolant's own copies are compared as well.
             let mut series = TimeSeries::new(DIM, 32, &[XN, VN], &[VN]).unwrap();
             let mut pts = Vec::new();
             strobe.run(&mut st, &gear, 60, &mut pts, Some(&mut series));
             let dense = [series.column(0), series.column(1), series.derivative(0)].concat();
             (pts, dense, st.stats())
         };
-        let (a, da, sa) = run(true);
-        let (b, db, sb) = run(false);
-        assert_eq!(sa, sb, "{preset}: step counters differ");
-        assert!(sa.accepted > 500, "{preset}: too short a test ({sa:?})");
         let bits = |u: &[f64], v: &[f64]| {
             u.len() == v.len() && u.iter().zip(v).all(|(x, y)| x.to_bits() == y.to_bits())
         };
-        assert!(bits(&a, &b), "{preset}: Poincaré points differ");
-        assert_eq!(da.len(), 3 * 60 * 32);
-        assert!(bits(&da, &db), "{preset}: dense output differs");
+        let (b, db, sb) = run(Kernels::Baseline);
+        assert!(sb.accepted > 500, "{preset}: too short a test ({sb:?})");
+        assert_eq!(db.len(), 3 * 60 * 32);
+        for &k in &copies[1..] {
+            let (a, da, sa) = run(k);
+            assert_eq!(sa, sb, "{preset}, {k:?}: step counters differ");
+            assert!(bits(&a, &b), "{preset}, {k:?}: Poincaré points differ");
+            assert!(bits(&da, &db), "{preset}, {k:?}: dense output differs");
+        }
     }
 }
 

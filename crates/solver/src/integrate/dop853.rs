@@ -14,11 +14,12 @@
 //! - Dense output: the 7th-order continuous extension of DOP853 (3 extra stages). The extra
 //!   stages are computed lazily, the first time the step's dense output is evaluated, so steps
 //!   nobody interpolates cost 12 right-hand sides, not 15.
-//! - Layout: all vectors live at a padded `stride` (whole blocks of 4), the stages in one buffer,
+//! - Layout: all vectors live at a padded `stride` (whole blocks of 8), the stages in one buffer,
 //!   and each tableau row is a fixed-length combination compiled with its coefficients as
-//!   constants, so the stage, update and error loops are straight-line packed SSE2 code without
-//!   per-element bounds checks. Sums keep the tableau's order: the results are those of the plain
-//!   loops, bit for bit.
+//!   constants, so the stage, update and error loops are straight-line packed code without
+//!   per-element bounds checks, in blocks of 4 components (baseline and AVX2 copies) or 8 (the
+//!   AVX-512 copy, [`Kernels`]). Sums keep the tableau's order: the results are those of the
+//!   plain loops, bit for bit, in every copy.
 //! - Landing steps (clipped to a requested time) keep the previous proposal and leave the PI
 //!   memory alone, so sampling does not change the step sequence beyond the landing steps.
 //!
@@ -30,7 +31,7 @@ use std::cell::RefCell;
 use super::aligned::LineBuf;
 use super::control::pow_pos;
 use super::events::{stage_rhs, EventLocator, StepVerdict};
-use super::{wide_kernels_available, DenseOutput, Settings, Stats, Stepper, StopReason};
+use super::{DenseOutput, Kernels, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
 
 /// The DOP853 coefficients (facts from Hairer's published `dop853.f`, digits as printed there and
@@ -326,8 +327,8 @@ pub struct Dop853 {
     /// Error of the last accepted step (PI memory).
     err_old: f64,
     rejected_last: bool,
-    /// Run the AVX2 + FMA copy of the step loop (the CPU has both).
-    wide: bool,
+    /// The compiled copy of the step loop that runs (one the CPU can execute).
+    kernels: Kernels,
 }
 
 /// The continuous extension of one DOP853 step, borrowing the integrator's buffers.
@@ -344,8 +345,8 @@ struct StepDense<'a, M: ?Sized> {
     k: &'a [f64],
     sides: Option<&'a [i8]>,
     work: &'a RefCell<DenseWork>,
-    /// Evaluate with the AVX2 copy (as the integrator's step loop).
-    wide: bool,
+    /// Evaluate with this copy (the integrator's step loop's).
+    kernels: Kernels,
 }
 
 /// The nonzero entries of one tableau row as fixed-length arrays: the stage indices `j` and the
@@ -390,15 +391,28 @@ pub(crate) const R14: Row<8> = row(A[14]);
 pub(crate) const R15: Row<8> = row(A[15]);
 pub(crate) const RD: [Row<12>; 4] = [row(&D[0]), row(&D[1]), row(&D[2]), row(&D[3])];
 
-/// Components combined per block. Every buffer holds its vectors at a `stride` that is `dim`
-/// rounded up to a whole number of blocks (the padding stays zero), so the combinations run over
-/// whole blocks only: fixed-length straight-line code that the compiler packs into SSE2
-/// arithmetic (two registers per block), with one bounds check per stage and block.
-const BLOCK: usize = 4;
+/// Components combined per block: `B`, a const parameter of the loops below, is [`NARROW`] in
+/// the baseline and AVX2 copies (one or two registers per block) and [`WIDE`] in the AVX-512 copy
+/// (one register). The combinations run over whole blocks only: fixed-length straight-line code
+/// that the compiler packs into vector arithmetic, with one bounds check per stage and block.
+/// Every buffer holds its vectors at a `stride` that is `dim` rounded up to whole blocks of
+/// [`WIDE`] (the padding stays zero), so either width fits; a loop of width `B` covers the
+/// first [`span`]`::<B>(dim)` components only (a blocked 28-component state is 28 long in
+/// blocks of 4, not 32). The AVX2 copy with blocks of 8 ran the paper sweep 6–30 % slower
+/// (docs/performance.md, section 5).
+const NARROW: usize = 4;
+/// See [`NARROW`].
+const WIDE: usize = 8;
 
-/// `dim` rounded up to a whole number of blocks.
+/// `dim` rounded up to whole blocks of [`WIDE`]: the buffers' stride.
 fn padded(dim: usize) -> usize {
-    dim.div_ceil(BLOCK) * BLOCK
+    span::<WIDE>(dim)
+}
+
+/// `dim` rounded up to whole blocks of `B`: the components a loop of width `B` covers.
+#[inline(always)]
+const fn span<const B: usize>(dim: usize) -> usize {
+    dim.div_ceil(B) * B
 }
 
 /// Stage `j` (`stride` long): from `k_main` for `j < K_MAIN`, else from `k_extra` (the
@@ -430,8 +444,8 @@ fn stage_vecs<'a, const N: usize>(
 
 /// Block `b` of each of `vs` (a plain loop, as in [`stage_vecs`]).
 #[inline(always)]
-fn blocks<'a, const N: usize>(vs: &[&'a [f64]; N], b: usize) -> [&'a [f64; BLOCK]; N] {
-    let mut out: [&[f64; BLOCK]; N] = [&[0.0; BLOCK]; N];
+fn blocks<'a, const B: usize, const N: usize>(vs: &[&'a [f64]; N], b: usize) -> [&'a [f64; B]; N] {
+    let mut out: [&[f64; B]; N] = [&[0.0; B]; N];
     for m in 0..N {
         out[m] = block(vs[m], b);
     }
@@ -440,66 +454,69 @@ fn blocks<'a, const N: usize>(vs: &[&'a [f64]; N], b: usize) -> [&'a [f64; BLOCK
 
 /// Block `b` of `v`.
 #[inline(always)]
-fn block(v: &[f64], b: usize) -> &[f64; BLOCK] {
-    v[b * BLOCK..(b + 1) * BLOCK]
+fn block<const B: usize>(v: &[f64], b: usize) -> &[f64; B] {
+    v[b * B..(b + 1) * B]
         .try_into()
-        .expect("a range of BLOCK elements")
+        .expect("a range of B elements")
 }
 
 /// `Σ_m a_m·k_{j_m}` over block `b`, summed in the row's order (the rounding of a plain loop).
 /// All stage blocks are fetched (and bounds-checked) first, so the arithmetic is one basic
 /// block.
 #[inline(always)]
-fn block_sum<const N: usize>(ks: &[&[f64]; N], a: &[f64; N], b: usize) -> [f64; BLOCK] {
-    let kb = blocks(ks, b);
-    let mut s = [0.0; BLOCK];
-    for l in 0..BLOCK {
+fn block_sum<const B: usize, const N: usize>(ks: &[&[f64]; N], a: &[f64; N], b: usize) -> [f64; B] {
+    let kb = blocks::<B, N>(ks, b);
+    let mut s = [0.0; B];
+    for l in 0..B {
         s[l] = a[0] * kb[0][l];
     }
     for m in 1..N {
-        for l in 0..BLOCK {
+        for l in 0..B {
             s[l] = a[m].mul_add(kb[m][l], s[l]);
         }
     }
     s
 }
 
-/// `out = y + h·Σ_m a_m·k_{j_m}` for one tableau row (`y = None`: `out = h·Σ …`), over the whole
-/// `stride` of `out`.
+/// `out = y + h·Σ_m a_m·k_{j_m}` for one tableau row (`y = None`: `out = h·Σ …`), over the
+/// first [`span`]`::<B>(dim)` components of `out` (whose length is the stride).
 #[inline(always)]
-fn combine<const N: usize>(
+fn combine<const B: usize, const N: usize>(
     out: &mut [f64],
     y: Option<&[f64]>,
     h: f64,
     row: &Row<N>,
     k_main: &[f64],
     k_extra: &[f64],
+    dim: usize,
 ) {
     let stride = out.len();
     let ks = stage_vecs(k_main, k_extra, &row.j, stride);
+    let out = &mut out[..span::<B>(dim)];
+    let len = out.len();
     match y {
         Some(y) => {
             for (b, (o, yb)) in out
-                .chunks_exact_mut(BLOCK)
-                .zip(y[..stride].chunks_exact(BLOCK))
+                .chunks_exact_mut(B)
+                .zip(y[..len].chunks_exact(B))
                 .enumerate()
             {
                 // All loads before the store: the packing must not depend on `out` and `y`
                 // being distinct (the compiler cannot see that once this is inlined).
-                let s = block_sum(&ks, &row.a, b);
-                let yb = block(yb, 0);
-                let mut r = [0.0; BLOCK];
-                for l in 0..BLOCK {
+                let s = block_sum::<B, N>(&ks, &row.a, b);
+                let yb = block::<B>(yb, 0);
+                let mut r = [0.0; B];
+                for l in 0..B {
                     r[l] = h.mul_add(s[l], yb[l]);
                 }
                 o.copy_from_slice(&r);
             }
         }
         None => {
-            for (b, o) in out.chunks_exact_mut(BLOCK).enumerate() {
-                let s = block_sum(&ks, &row.a, b);
-                let mut r = [0.0; BLOCK];
-                for l in 0..BLOCK {
+            for (b, o) in out.chunks_exact_mut(B).enumerate() {
+                let s = block_sum::<B, N>(&ks, &row.a, b);
+                let mut r = [0.0; B];
+                for l in 0..B {
                     r[l] = h * s[l];
                 }
                 o.copy_from_slice(&r);
@@ -512,7 +529,7 @@ fn combine<const N: usize>(
 /// `y`, `ytmp` and the stages are `stride` long; the model sees the first `dim` components.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn eval_stage<M: Model + ?Sized, const N: usize>(
+fn eval_stage<M: Model + ?Sized, const B: usize, const N: usize>(
     model: &M,
     sides: Option<&[i8]>,
     t: f64,
@@ -526,21 +543,21 @@ fn eval_stage<M: Model + ?Sized, const N: usize>(
 ) {
     let stride = ytmp.len();
     let (done, rest) = k.split_at_mut(s * stride);
-    combine(ytmp, Some(y), h, row, done, &[]);
+    combine::<B, N>(ytmp, Some(y), h, row, done, &[], dim);
     stage_rhs(model, sides, t + C[s] * h, &ytmp[..dim], &mut rest[..dim]);
 }
 
 impl<M: Model + ?Sized> StepDense<'_, M> {
     /// The three extra stages and the coefficients of the 7th-order interpolant.
     #[inline(always)]
-    fn build(&self, w: &mut DenseWork) {
+    fn build<const B: usize>(&self, w: &mut DenseWork) {
         let (dim, stride) = (self.dim, self.stride);
         let DenseWork {
             extra, cont, ytmp, ..
         } = w;
         let (t0, h, y0, k) = (self.t0, self.h, self.y0, self.k);
         let (model, sides) = (self.model, self.sides);
-        combine(ytmp, Some(y0), h, &R13, k, extra);
+        combine::<B, 8>(ytmp, Some(y0), h, &R13, k, extra, dim);
         stage_rhs(
             model,
             sides,
@@ -548,14 +565,14 @@ impl<M: Model + ?Sized> StepDense<'_, M> {
             &ytmp[..dim],
             &mut extra[..dim],
         );
-        combine(ytmp, Some(y0), h, &R14, k, extra);
+        combine::<B, 8>(ytmp, Some(y0), h, &R14, k, extra, dim);
         let e = &mut extra[stride..stride + dim];
         stage_rhs(model, sides, t0 + C[14] * h, &ytmp[..dim], e);
-        combine(ytmp, Some(y0), h, &R15, k, extra);
+        combine::<B, 8>(ytmp, Some(y0), h, &R15, k, extra, dim);
         let e = &mut extra[2 * stride..2 * stride + dim];
         stage_rhs(model, sides, t0 + C[15] * h, &ytmp[..dim], e);
         for (c, rd) in cont.chunks_exact_mut(stride).zip(&RD) {
-            combine(c, None, h, rd, k, extra);
+            combine::<B, 12>(c, None, h, rd, k, extra, dim);
         }
         w.evals += 3;
         w.ready = true;
@@ -570,13 +587,15 @@ impl<M: Model + ?Sized> DenseOutput for StepDense<'_, M> {
         self.t1
     }
     fn eval(&self, t: f64, y: &mut [f64]) {
+        // SAFETY (both): `kernels` is copied from the integrator, which sets it only through
+        // `Kernels::usable`, i.e. to a copy the running CPU can execute.
         #[cfg(target_arch = "x86_64")]
-        if self.wide {
-            // SAFETY: `wide` is copied from the integrator, which sets it only when the CPU
-            // reports AVX2 and FMA.
-            return unsafe { self.eval_wide(t, y) };
+        match self.kernels {
+            Kernels::Avx512 => return unsafe { self.eval_avx512(t, y) },
+            Kernels::Avx2 => return unsafe { self.eval_avx2(t, y) },
+            Kernels::Baseline => {}
         }
-        self.eval_at(t, y)
+        self.eval_at::<NARROW>(t, y)
     }
     fn ends(&self) -> Option<[&[f64]; 4]> {
         let (dim, stride) = (self.dim, self.stride);
@@ -588,38 +607,54 @@ impl<M: Model + ?Sized> DenseOutput for StepDense<'_, M> {
         ])
     }
     fn eval_component(&self, t: f64, c: usize, _y: &mut [f64]) -> f64 {
+        // SAFETY (both): as in `eval`.
         #[cfg(target_arch = "x86_64")]
-        if self.wide {
-            // SAFETY: as in `eval`.
-            return unsafe { self.component_wide(t, c) };
+        match self.kernels {
+            Kernels::Avx512 => return unsafe { self.component_avx512(t, c) },
+            Kernels::Avx2 => return unsafe { self.component_avx2(t, c) },
+            Kernels::Baseline => {}
         }
-        self.component_at(t, c)
+        self.component_at::<NARROW>(t, c)
     }
 }
 
 impl<M: Model + ?Sized> StepDense<'_, M> {
     /// [`StepDense::eval_at`] (and the lazy build) compiled for AVX2 + FMA: the same numbers,
-    /// as for [`Dop853::advance_wide`].
+    /// as for [`Dop853::advance_avx2`].
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn eval_wide(&self, t: f64, y: &mut [f64]) {
-        self.eval_at(t, y)
+    fn eval_avx2(&self, t: f64, y: &mut [f64]) {
+        self.eval_at::<NARROW>(t, y)
     }
 
-    /// [`StepDense::component_at`] compiled as [`StepDense::eval_wide`] is.
+    /// [`StepDense::eval_at`] compiled for AVX-512, in blocks of [`WIDE`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn eval_avx512(&self, t: f64, y: &mut [f64]) {
+        self.eval_at::<WIDE>(t, y)
+    }
+
+    /// [`StepDense::component_at`] compiled as [`StepDense::eval_avx2`] is.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn component_wide(&self, t: f64, c: usize) -> f64 {
-        self.component_at(t, c)
+    fn component_avx2(&self, t: f64, c: usize) -> f64 {
+        self.component_at::<NARROW>(t, c)
+    }
+
+    /// [`StepDense::component_at`] compiled as [`StepDense::eval_avx512`] is.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn component_avx512(&self, t: f64, c: usize) -> f64 {
+        self.component_at::<WIDE>(t, c)
     }
 
     /// Component `c` of the interpolant at `t`: [`StepDense::eval_at`]'s formula for one
     /// component, operation for operation, so the same number.
     #[inline(always)]
-    fn component_at(&self, t: f64, c: usize) -> f64 {
+    fn component_at<const B: usize>(&self, t: f64, c: usize) -> f64 {
         let mut w = self.work.borrow_mut();
         if !w.ready {
-            self.build(&mut w);
+            self.build::<B>(&mut w);
         }
         let (h, stride) = (self.h, self.stride);
         let s = (t - self.t0) / h;
@@ -638,10 +673,10 @@ impl<M: Model + ?Sized> StepDense<'_, M> {
 
     /// The interpolant at `t`, block by block (Hairer's `contd8` formula per component).
     #[inline(always)]
-    fn eval_at(&self, t: f64, y: &mut [f64]) {
+    fn eval_at<const B: usize>(&self, t: f64, y: &mut [f64]) {
         let mut w = self.work.borrow_mut();
         if !w.ready {
-            self.build(&mut w);
+            self.build::<B>(&mut w);
         }
         let (dim, stride) = (self.dim, self.stride);
         let h = self.h;
@@ -651,16 +686,17 @@ impl<M: Model + ?Sized> StepDense<'_, M> {
         let (y0, y1) = (&self.y0[..stride], &self.y1[..stride]);
         let k0 = &self.k[..stride];
         let kf = &self.k[K_FSAL * stride..(K_FSAL + 1) * stride];
-        for (b, out) in y[..dim].chunks_mut(BLOCK).enumerate() {
-            let (y0b, y1b, k0b, kfb) = (block(y0, b), block(y1, b), block(k0, b), block(kf, b));
+        for (b, out) in y[..dim].chunks_mut(B).enumerate() {
+            let (y0b, y1b) = (block::<B>(y0, b), block::<B>(y1, b));
+            let (k0b, kfb) = (block::<B>(k0, b), block::<B>(kf, b));
             let cb = [
-                block(c, b),
-                block(&c[stride..], b),
-                block(&c[2 * stride..], b),
-                block(&c[3 * stride..], b),
+                block::<B>(c, b),
+                block::<B>(&c[stride..], b),
+                block::<B>(&c[2 * stride..], b),
+                block::<B>(&c[3 * stride..], b),
             ];
-            let mut r = [0.0; BLOCK];
-            for l in 0..BLOCK {
+            let mut r = [0.0; B];
+            for l in 0..B {
                 let c = [cb[0][l], cb[1][l], cb[2][l], cb[3][l]];
                 r[l] = contd8(y0b[l], y1b[l], k0b[l], kfb[l], c, h, s, s1);
             }
@@ -827,16 +863,33 @@ impl Dop853 {
             h_prop: 0.0,
             err_old: ERR_OLD_MIN,
             rejected_last: false,
-            wide: wide_kernels_available(),
+            kernels: Kernels::widest(),
         }
     }
 
-    /// Choose the AVX2 copy of the step loop (`true`, the default where the CPU has AVX2 and
-    /// FMA) or the baseline x86-64 one; returns whether the AVX2 copy is now in use. Both give
-    /// the same numbers bit for bit: this exists to test that and to measure the difference.
+    /// Choose the widest copy of the step loop the CPU can run (`true`, the default: AVX-512,
+    /// else AVX2 + FMA) or the baseline x86-64 one; returns whether a wide copy is now in use.
+    /// All give the same numbers bit for bit: this exists to test that and to measure the
+    /// difference.
     pub fn set_wide_kernels(&mut self, on: bool) -> bool {
-        self.wide = on && wide_kernels_available();
-        self.wide
+        let k = if on {
+            Kernels::widest()
+        } else {
+            Kernels::Baseline
+        };
+        self.set_kernels(k) != Kernels::Baseline
+    }
+
+    /// Run the copy `k` of the step loop, or the widest narrower one the CPU can execute;
+    /// returns the copy now in use (the same numbers in each, as for `set_wide_kernels`).
+    pub fn set_kernels(&mut self, k: Kernels) -> Kernels {
+        self.kernels = k.usable();
+        self.kernels
+    }
+
+    /// The copy of the step loop in use.
+    pub fn kernels(&self) -> Kernels {
+        self.kernels
     }
 
     /// The step size the next step will try (before clipping to a requested time); `0` before
@@ -887,7 +940,7 @@ impl Dop853 {
 
     /// One step of size `h` from `(t, y)`: stages 1..11, `y_new`, and the error estimate.
     #[inline(always)]
-    fn attempt<M: Model + ?Sized>(&mut self, model: &M, h: f64) -> Trial {
+    fn attempt<const B: usize, M: Model + ?Sized>(&mut self, model: &M, h: f64) -> Trial {
         let (dim, stride) = (self.dim, self.stride);
         if self.freeze && self.events.sides() != &self.sides[..] {
             // An event was committed since `k_0` was evaluated (the FSAL stage of a step on
@@ -908,17 +961,17 @@ impl Dop853 {
         }
         let sides = self.freeze.then_some(&self.sides[..]);
         let (t, y, k, yt) = (self.t, &self.y[..], &mut self.k[..], &mut self.ytmp[..]);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 1, &R1);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 2, &R2);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 3, &R3);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 4, &R4);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 5, &R5);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 6, &R6);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 7, &R7);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 8, &R8);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 9, &R9);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 10, &R10);
-        eval_stage(model, sides, t, h, y, k, yt, dim, 11, &R11);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 1, &R1);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 2, &R2);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 3, &R3);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 4, &R4);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 5, &R5);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 6, &R6);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 7, &R7);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 8, &R8);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 9, &R9);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 10, &R10);
+        eval_stage::<M, B, _>(model, sides, t, h, y, k, yt, dim, 11, &R11);
         self.stats.rhs_evals += (STAGES - 1) as u64;
 
         // The update, both estimators and the scaled error terms in one pass over the blocks
@@ -930,25 +983,29 @@ impl Dop853 {
         let kh = stage_vecs(k, &[], &RBHH.j, stride);
         let (atol, rtol) = (self.atol, self.rtol);
         let (q5, q3) = self.err_terms.split_at_mut(stride);
-        for (b, ((y1b, y0b), (q5b, q3b))) in self
-            .y_new
-            .chunks_exact_mut(BLOCK)
-            .zip(self.y.chunks_exact(BLOCK))
-            .zip(q5.chunks_exact_mut(BLOCK).zip(q3.chunks_exact_mut(BLOCK)))
+        let len = span::<B>(dim);
+        for (b, ((y1b, y0b), (q5b, q3b))) in self.y_new[..len]
+            .chunks_exact_mut(B)
+            .zip(self.y[..len].chunks_exact(B))
+            .zip(
+                q5[..len]
+                    .chunks_exact_mut(B)
+                    .zip(q3[..len].chunks_exact_mut(B)),
+            )
             .enumerate()
         {
-            let sb = block_sum(&kb, &RB.a, b);
-            let s5 = block_sum(&ke, &RE5.a, b);
-            let hb = blocks(&kh, b);
+            let sb = block_sum::<B, 8>(&kb, &RB.a, b);
+            let s5 = block_sum::<B, 8>(&ke, &RE5.a, b);
+            let hb = blocks::<B, 3>(&kh, b);
             let mut e3 = sb;
             for (&a, hm) in RBHH.a.iter().zip(&hb) {
-                for l in 0..BLOCK {
+                for l in 0..B {
                     e3[l] = (-a).mul_add(hm[l], e3[l]);
                 }
             }
-            let y0b = block(y0b, 0);
-            let (mut y1, mut r5, mut r3) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
-            for l in 0..BLOCK {
+            let y0b = block::<B>(y0b, 0);
+            let (mut y1, mut r5, mut r3) = ([0.0; B], [0.0; B], [0.0; B]);
+            for l in 0..B {
                 y1[l] = h.mul_add(sb[l], y0b[l]);
                 let sc = (atol + rtol * y0b[l].abs().max(y1[l].abs())).max(f64::MIN_POSITIVE);
                 r5[l] = s5[l] / sc;
@@ -1008,17 +1065,52 @@ impl Stepper for Dop853 {
         t_end: f64,
         observer: &mut dyn FnMut(&dyn DenseOutput),
     ) -> StopReason {
-        self.advance_chosen(model, t_end, observer)
+        // SAFETY (both): `kernels` is only ever set through `Kernels::usable`, i.e. to a copy
+        // the running CPU can execute.
+        #[cfg(target_arch = "x86_64")]
+        match self.kernels {
+            Kernels::Avx512 => return unsafe { self.advance_avx512(model, t_end, observer) },
+            Kernels::Avx2 => return unsafe { self.advance_avx2(model, t_end, observer) },
+            Kernels::Baseline => {}
+        }
+        self.advance::<NARROW, M>(model, t_end, observer)
     }
 }
 
-// The AVX2 + FMA copy also packs a block of 4 components into one register.
-wide_step_loop!(Dop853);
+/// The compiled copies of the step loop (`Dop853::advance` inlined into each, so that the loop
+/// itself is compiled with the features: see `integrate::wide_step_loop`). Written out here
+/// rather than by that macro because the AVX-512 copy also combines in wider blocks.
+impl Dop853 {
+    /// AVX2 + FMA: a block of 4 components in one register, each `mul_add` one instruction.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_avx2<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        self.advance::<NARROW, M>(model, t_end, observer)
+    }
+
+    /// AVX-512: a block of 8 components in one register (a 14-component state is two blocks,
+    /// a state with one tangent four).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn advance_avx512<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        t_end: f64,
+        observer: &mut dyn FnMut(&dyn DenseOutput),
+    ) -> StopReason {
+        self.advance::<WIDE, M>(model, t_end, observer)
+    }
+}
 
 impl Dop853 {
-    /// The body of [`Stepper::advance_to`], inlined into both the baseline and the AVX2 copy.
+    /// The body of [`Stepper::advance_to`], inlined into every copy, combining in blocks of `B`.
     #[inline(always)]
-    fn advance<M: Model + ?Sized>(
+    fn advance<const B: usize, M: Model + ?Sized>(
         &mut self,
         model: &M,
         t_end: f64,
@@ -1072,7 +1164,7 @@ impl Dop853 {
                 return StopReason::StepTooSmall;
             }
             steps += 1;
-            let trial = self.attempt(model, h);
+            let trial = self.attempt::<B, M>(model, h);
             // A redo that fails is dropped: the crossing is found again after the next accepted
             // step.
             let is_redo = redo.take().is_some();
@@ -1139,7 +1231,7 @@ impl Dop853 {
                     k: &self.k,
                     sides: self.freeze.then_some(&self.sides[..]),
                     work: &self.dense,
-                    wide: self.wide,
+                    kernels: self.kernels,
                 };
                 let verdict = self.events.after_step(
                     model,
@@ -1176,7 +1268,7 @@ impl Dop853 {
                     k: &self.k,
                     sides: self.freeze.then_some(&self.sides[..]),
                     work: &self.dense,
-                    wide: self.wide,
+                    kernels: self.kernels,
                 };
                 observer(&view);
             }
@@ -1246,5 +1338,78 @@ mod tests {
         };
         check(&st);
         check(&st.clone());
+    }
+
+    /// Every copy of the step loop ([`super::Kernels`]) gives the baseline's numbers bit for bit
+    /// at dimensions other than the gear's 14 (covered with events and the dense output in
+    /// `tests/gear_integrators.rs`): the 28 components of the bevel gear with one tangent vector,
+    /// as the Lyapunov runs integrate it (blocks of 4: 7, of 8: 3½, padded to the stride of 32),
+    /// and the 3 of the Lorenz system (one partial block either way), with a dense series.
+    #[test]
+    fn every_copy_agrees_at_other_dimensions() {
+        use super::{Dop853, Kernels, Settings, Stepper};
+        use crate::lyapunov::Variational;
+        use crate::model::bevel::BevelGear;
+        use crate::model::params::BevelParams;
+        use crate::model::reference::Lorenz;
+        use crate::model::Model;
+
+        let copies: Vec<Kernels> = [Kernels::Avx2, Kernels::Avx512]
+            .into_iter()
+            .filter(|k| k.available())
+            .collect();
+        if copies.is_empty() {
+            eprintln!("this CPU has no AVX2 + FMA: only the baseline step loop exists here");
+            return;
+        }
+        // `periods` intervals of length `dt` from `y0`: the states at their ends, a dense
+        // sample in the middle of each, and the counters.
+        fn run<M: Model>(
+            model: &M,
+            y0: &[f64],
+            dt: f64,
+            periods: usize,
+            kernels: Kernels,
+        ) -> (Vec<u64>, crate::integrate::Stats) {
+            let mut st = Dop853::new(&Settings::default(), model.dim(), 0);
+            assert_eq!(st.set_kernels(kernels), kernels);
+            st.reset(0.0, y0);
+            let mut bits = Vec::new();
+            let mut mid = vec![0.0; model.dim()];
+            for i in 1..=periods {
+                let t_mid = (i as f64 - 0.5) * dt;
+                let mut seen = false;
+                st.advance_to(model, i as f64 * dt, &mut |d| {
+                    if !seen && d.t_start() <= t_mid && t_mid <= d.t_end() {
+                        d.eval(t_mid, &mut mid);
+                        seen = true;
+                    }
+                });
+                bits.extend(st.y().iter().chain(&mid).map(|v| v.to_bits()));
+            }
+            (bits, st.stats())
+        }
+
+        let mut p = BevelParams::preset("paper").unwrap();
+        p.omega_h = 2.25;
+        let gear = BevelGear::new(&p).unwrap();
+        let tangent = Variational::new(&gear, 14, 1);
+        let mut y0 = vec![0.0; 28];
+        y0[14] = 1.0;
+        let tp = gear.forcing_period().unwrap();
+        let lorenz = Lorenz::classic();
+        let cases: [(&str, &dyn Fn(Kernels) -> _); 2] = [
+            ("bevel + tangent", &|k| run(&tangent, &y0, tp, 40, k)),
+            ("lorenz", &|k| run(&lorenz, &[1.0, 1.0, 1.0], 0.5, 40, k)),
+        ];
+        for (name, case) in cases {
+            let (b, sb) = case(Kernels::Baseline);
+            assert!(sb.accepted > 400, "{name}: too short a test ({sb:?})");
+            for &k in &copies {
+                let (a, sa) = case(k);
+                assert_eq!(sa, sb, "{name}, {k:?}: step counters differ");
+                assert!(a == b, "{name}, {k:?}: states or dense output differ");
+            }
+        }
     }
 }

@@ -55,54 +55,9 @@ use super::dop853::{
     EXPO, K_FSAL, K_MAIN, LAND_STRETCH, MAX_NONFINITE_TRIALS, R1, R10, R11, R13, R14, R15, R2, R3,
     R4, R5, R6, R7, R8, R9, RB, RBHH, RD, RE5, UROUND,
 };
+pub use super::Kernels;
 use super::{DenseOutput, Settings, Stats, StopReason};
 use crate::model::LaneModel;
-
-/// Which compiled copy of the step loop runs. All give the same numbers bit for bit; they differ
-/// in the instructions the compiler may use for the lane arithmetic.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kernels {
-    /// Plain x86-64 (SSE2) or the target's default.
-    Baseline,
-    /// AVX2 + FMA (256-bit registers: 4 lanes per instruction).
-    Avx2,
-    /// AVX-512 F/DQ/VL (512-bit registers: 8 lanes per instruction).
-    Avx512,
-}
-
-impl Kernels {
-    /// Whether the running CPU can execute this copy (a cached CPUID read).
-    pub fn available(self) -> bool {
-        match self {
-            Kernels::Baseline => true,
-            #[cfg(target_arch = "x86_64")]
-            Kernels::Avx2 => super::wide_kernels_available(),
-            #[cfg(target_arch = "x86_64")]
-            Kernels::Avx512 => {
-                Kernels::Avx2.available()
-                    && std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
-        }
-    }
-
-    /// The widest copy the running CPU can execute.
-    pub fn widest() -> Kernels {
-        Kernels::Avx512.usable()
-    }
-
-    /// `self` if available, else the next narrower copy that is.
-    fn usable(self) -> Kernels {
-        match self {
-            Kernels::Avx512 if Kernels::Avx512.available() => Kernels::Avx512,
-            Kernels::Avx512 | Kernels::Avx2 if Kernels::Avx2.available() => Kernels::Avx2,
-            _ => Kernels::Baseline,
-        }
-    }
-}
 
 /// Where a lane is in its current request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -13,7 +13,8 @@
 //! the step sequence.
 
 /// The two compiled copies of an integrator's step loop and the choice between them, written
-/// once for DOP853, RK4 and BDF. For a type with a `wide: bool` field (set only through
+/// once for RK4 and BDF (DOP853 writes out its three copies, an AVX-512 one besides, in
+/// `dop853.rs`). For a type with a `wide: bool` field (set only through
 /// [`wide_kernels_available`]) and an `#[inline(always)] fn advance(&mut self, model, t_end,
 /// observer)`, it defines `advance_wide`, that body compiled with `#[target_feature(enable =
 /// "avx2,fma")]`, and `advance_chosen`, which runs that copy where `wide` is set and the
@@ -66,8 +67,9 @@ pub mod lanes;
 pub mod rk4;
 
 /// Whether this CPU can run the AVX2 + FMA copies of the step loops (DOP853, RK4, BDF and the
-/// lane batch's AVX2 kernels; checked once per integrator, the check itself a cached CPUID
-/// read). Where it cannot, the baseline copies give the same numbers, each `mul_add` a call.
+/// lane batch's AVX2 kernels; DOP853 and the lane batch have AVX-512 copies too, [`Kernels`]).
+/// Checked once per integrator, the check itself a cached CPUID read. Where it cannot, the
+/// baseline copies give the same numbers, each `mul_add` a call.
 pub(crate) fn wide_kernels_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -80,6 +82,53 @@ pub(crate) fn wide_kernels_available() -> bool {
 }
 
 use crate::model::Model;
+
+/// Which compiled copy of a step loop runs (DOP853's scalar loop and the lane batch; RK4 and BDF
+/// have the baseline and AVX2 copies only). All give the same numbers bit for bit; they differ
+/// in the instructions the compiler may use for the arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernels {
+    /// Plain x86-64 (SSE2) or the target's default.
+    Baseline,
+    /// AVX2 + FMA (256-bit registers: 4 lanes per instruction).
+    Avx2,
+    /// AVX-512 F/DQ/VL (512-bit registers: 8 lanes per instruction).
+    Avx512,
+}
+
+impl Kernels {
+    /// Whether the running CPU can execute this copy (a cached CPUID read).
+    pub fn available(self) -> bool {
+        match self {
+            Kernels::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx2 => wide_kernels_available(),
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx512 => {
+                Kernels::Avx2.available()
+                    && std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest copy the running CPU can execute.
+    pub fn widest() -> Kernels {
+        Kernels::Avx512.usable()
+    }
+
+    /// `self` if available, else the next narrower copy that is.
+    pub(crate) fn usable(self) -> Kernels {
+        match self {
+            Kernels::Avx512 if Kernels::Avx512.available() => Kernels::Avx512,
+            Kernels::Avx512 | Kernels::Avx2 if Kernels::Avx2.available() => Kernels::Avx2,
+            _ => Kernels::Baseline,
+        }
+    }
+}
 
 /// Which integrator, with its settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
