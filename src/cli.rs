@@ -19,6 +19,31 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// The widest compiled copy of the step loops to use: `auto` (the widest the CPU runs:
+    /// AVX-512, else AVX2 + FMA, else baseline x86-64), `avx2` or `baseline`. Every copy gives
+    /// the same numbers bit for bit; `avx2` is for CPUs that lower their clock under 512-bit
+    /// code.
+    #[arg(long, global = true, value_enum, default_value_t = KernelsArg::Auto)]
+    pub kernels: KernelsArg,
+}
+
+/// `--kernels`: the widest copy of the step loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum KernelsArg {
+    Auto,
+    Avx2,
+    Baseline,
+}
+
+impl KernelsArg {
+    fn limit(self) -> gearsweep_solver::integrate::Kernels {
+        use gearsweep_solver::integrate::Kernels;
+        match self {
+            KernelsArg::Auto => Kernels::Avx512,
+            KernelsArg::Avx2 => Kernels::Avx2,
+            KernelsArg::Baseline => Kernels::Baseline,
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -301,6 +326,8 @@ pub struct PointArgs {
 }
 
 pub fn dispatch(cli: Cli) -> Result<ExitCode> {
+    // Before any integrator is built: they take their copy when built.
+    gearsweep_solver::integrate::Kernels::limit(cli.kernels.limit());
     match cli.command {
         Command::Run(a) => crate::sweep::run(&a),
         Command::Validate { spec } => crate::sweep::validate(&spec),

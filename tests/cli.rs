@@ -188,8 +188,9 @@ fn point_in_physical_units() {
     assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
 }
 
-/// `run --lanes on|off|auto` and a bare `--lanes`: the same bytes, and the summary says which
-/// path ran (`auto` batches only from 4 chains per lane and thread: not these 9 chains).
+/// `run --lanes on|off|auto` and a bare `--lanes`, each also with `--kernels`: the same bytes,
+/// and the summary says which path ran (`auto` batches only from 4 chains per lane and thread:
+/// not these 9 chains).
 #[test]
 fn run_lanes_modes_write_the_same_files() {
     let dir = std::env::temp_dir().join(format!("gearsweep-cli-lanes-{}", std::process::id()));
@@ -206,11 +207,16 @@ fn run_lanes_modes_write_the_same_files() {
     .unwrap();
     let spec = spec.to_str().unwrap();
     let mut files = Vec::new();
+    // `--kernels` caps the step loops' copy (DOP853's scalar loop and the lane batch): the same
+    // bytes again, and `--lanes auto` never batches in the baseline copy.
     for (mode, batched) in [
         (&["--lanes", "off"][..], false),
         (&["--lanes", "on"][..], true),
         (&["--lanes"][..], true),
         (&[][..], false),
+        (&["--lanes", "off", "--kernels", "baseline"][..], false),
+        (&["--lanes", "on", "--kernels", "avx2"][..], true),
+        (&["--kernels", "avx2", "--lanes", "off"][..], false),
     ] {
         let out = dir.join(format!("out{}", files.len()));
         let out_s = out.to_str().unwrap();

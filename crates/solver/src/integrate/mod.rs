@@ -81,7 +81,13 @@ pub(crate) fn wide_kernels_available() -> bool {
     }
 }
 
+use std::sync::atomic::{AtomicU8, Ordering};
+
 use crate::model::Model;
+
+/// The rank of the widest copy [`Kernels::widest`] may choose (AVX-512 unless
+/// [`Kernels::limit`] lowered it).
+static LIMIT: AtomicU8 = AtomicU8::new(2);
 
 /// Which compiled copy of a step loop runs (DOP853's scalar loop and the lane batch; RK4 and BDF
 /// have the baseline and AVX2 copies only). All give the same numbers bit for bit; they differ
@@ -115,9 +121,50 @@ impl Kernels {
         }
     }
 
-    /// The widest copy the running CPU can execute.
+    /// The widest copy the running CPU can execute, at most [`Kernels::limit`]'s: what every
+    /// DOP853 integrator and lane batch built from then on runs, and what `--lanes auto` asks
+    /// for.
     pub fn widest() -> Kernels {
-        Kernels::Avx512.usable()
+        Kernels::Avx512
+            .usable()
+            .capped(Kernels::from_rank(LIMIT.load(Ordering::Relaxed)))
+    }
+
+    /// Cap the copy [`Kernels::widest`] chooses, for the whole process, at `k` (the command's
+    /// `--kernels`): for a CPU that lowers its clock under 512-bit code, where the AVX2 copy
+    /// may run faster (not measured here: this machine's two 512-bit FMA units run at full
+    /// clock, docs/performance.md), or to measure one copy against another. The numbers do not
+    /// change. Integrators built before keep their copy; [`Dop853::set_kernels`] still chooses
+    /// any copy the CPU has.
+    ///
+    /// [`Dop853::set_kernels`]: dop853::Dop853::set_kernels
+    pub fn limit(k: Kernels) {
+        LIMIT.store(k.rank(), Ordering::Relaxed);
+    }
+
+    fn rank(self) -> u8 {
+        match self {
+            Kernels::Baseline => 0,
+            Kernels::Avx2 => 1,
+            Kernels::Avx512 => 2,
+        }
+    }
+
+    fn from_rank(r: u8) -> Kernels {
+        match r {
+            0 => Kernels::Baseline,
+            1 => Kernels::Avx2,
+            _ => Kernels::Avx512,
+        }
+    }
+
+    /// `self`, or `cap` (if usable, else the next narrower copy) where `self` is wider.
+    fn capped(self, cap: Kernels) -> Kernels {
+        if self.rank() <= cap.rank() {
+            self
+        } else {
+            cap.usable()
+        }
     }
 
     /// `self` if available, else the next narrower copy that is.
@@ -363,5 +410,39 @@ impl Stepper for AnyStepper {
             AnyStepper::Rk4(s) => s.advance_to(model, t_end, observer),
             AnyStepper::Bdf(s) => s.advance_to(model, t_end, observer),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Kernels;
+
+    /// The cap of `Kernels::limit` never widens a copy and falls back to what the CPU has (the
+    /// process-wide limit itself is left alone here: other tests build integrators meanwhile).
+    #[test]
+    fn a_limit_only_narrows_the_copy() {
+        let all = [Kernels::Baseline, Kernels::Avx2, Kernels::Avx512];
+        for k in all {
+            for cap in all {
+                let c = k.usable().capped(cap);
+                assert!(
+                    c.rank() <= k.usable().rank(),
+                    "{k:?} capped at {cap:?}: {c:?}"
+                );
+                assert!(c.rank() <= cap.rank(), "{k:?} capped at {cap:?}: {c:?}");
+                assert!(
+                    c.available(),
+                    "{k:?} capped at {cap:?}: {c:?} not available"
+                );
+                if cap.rank() >= k.rank() {
+                    assert_eq!(c, k.usable(), "{k:?} capped at {cap:?}");
+                }
+            }
+            assert_eq!(Kernels::from_rank(k.rank()), k);
+        }
+        assert_eq!(
+            Kernels::Avx512.usable().capped(Kernels::Baseline),
+            Kernels::Baseline
+        );
     }
 }
