@@ -509,7 +509,8 @@ impl Bdf {
             jac_current: false,
             mem: MemBuffer::new(req),
             stats: Stats::default(),
-            wide: super::wide_kernels_available(),
+            // The AVX2 copy unless `Kernels::limit` capped the copies at the baseline.
+            wide: super::Kernels::widest() != super::Kernels::Baseline,
         }
     }
 

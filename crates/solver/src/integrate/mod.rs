@@ -122,8 +122,8 @@ impl Kernels {
     }
 
     /// The widest copy the running CPU can execute, at most [`Kernels::limit`]'s: what every
-    /// DOP853 integrator and lane batch built from then on runs, and what `--lanes auto` asks
-    /// for.
+    /// DOP853 integrator and lane batch built from then on runs (RK4 and BDF: their AVX2 copy
+    /// unless this is the baseline), and what `--lanes auto` asks for.
     pub fn widest() -> Kernels {
         Kernels::Avx512
             .usable()

@@ -12,7 +12,7 @@
 //!   [`StopReason::StepTooSmall`] without stepping.
 
 use super::events::{stage_rhs, EventLocator, StepVerdict};
-use super::{wide_kernels_available, DenseOutput, Settings, Stats, Stepper, StopReason};
+use super::{wide_kernels_available, DenseOutput, Kernels, Settings, Stats, Stepper, StopReason};
 use crate::model::Model;
 
 /// Relative slack within which the last step towards `t_end` is taken at full length.
@@ -102,7 +102,8 @@ impl Rk4 {
             freeze: settings.locate_events && n_events > 0,
             stats: Stats::default(),
             started: false,
-            wide: wide_kernels_available(),
+            // The AVX2 copy unless `Kernels::limit` capped the copies at the baseline.
+            wide: Kernels::widest() != Kernels::Baseline,
         }
     }
 
