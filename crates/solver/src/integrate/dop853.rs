@@ -867,8 +867,9 @@ impl Dop853 {
         }
     }
 
-    /// Choose the widest copy of the step loop the CPU can run (`true`, the default: AVX-512,
-    /// else AVX2 + FMA) or the baseline x86-64 one; returns whether a wide copy is now in use.
+    /// Choose the widest copy of the step loop the CPU can run (`true`, the default:
+    /// [`Kernels::widest`], AVX-512, else AVX2 + FMA, within [`Kernels::limit`]) or the
+    /// baseline x86-64 one; returns whether a wide copy is now in use.
     /// All give the same numbers bit for bit: this exists to test that and to measure the
     /// difference.
     pub fn set_wide_kernels(&mut self, on: bool) -> bool {

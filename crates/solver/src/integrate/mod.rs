@@ -14,8 +14,8 @@
 
 /// The two compiled copies of an integrator's step loop and the choice between them, written
 /// once for RK4 and BDF (DOP853 writes out its three copies, an AVX-512 one besides, in
-/// `dop853.rs`). For a type with a `wide: bool` field (set only through
-/// [`wide_kernels_available`]) and an `#[inline(always)] fn advance(&mut self, model, t_end,
+/// `dop853.rs`). For a type with a `wide: bool` field (true only where the CPU has AVX2 + FMA:
+/// [`wide_kernels_available`], or [`Kernels::widest`] above the baseline) and an `#[inline(always)] fn advance(&mut self, model, t_end,
 /// observer)`, it defines `advance_wide`, that body compiled with `#[target_feature(enable =
 /// "avx2,fma")]`, and `advance_chosen`, which runs that copy where `wide` is set and the
 /// baseline one elsewhere. A macro rather than a generic function: a target-feature function
@@ -48,8 +48,8 @@ macro_rules! wide_step_loop {
             ) -> StopReason {
                 #[cfg(target_arch = "x86_64")]
                 if self.wide {
-                    // SAFETY: `wide` is only ever set from `wide_kernels_available()`, i.e.
-                    // when the running CPU reports AVX2 and FMA.
+                    // SAFETY: `wide` is only ever true where the running CPU reports AVX2 and
+                    // FMA (`wide_kernels_available()`, or `Kernels::widest()` above baseline).
                     return unsafe { self.advance_wide(model, t_end, observer) };
                 }
                 self.advance(model, t_end, observer)
@@ -91,8 +91,8 @@ static LIMIT: AtomicU8 = AtomicU8::new(2);
 
 /// Which compiled copy of a step loop runs (DOP853's scalar loop and the lane batch; RK4 and BDF
 /// have the baseline and AVX2 copies only). All give the same numbers bit for bit; they differ
-/// in the instructions the compiler may use for the arithmetic.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// in the instructions the compiler may use for the arithmetic. Ordered from narrowest to widest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Kernels {
     /// Plain x86-64 (SSE2) or the target's default.
     Baseline,
@@ -143,11 +143,7 @@ impl Kernels {
     }
 
     fn rank(self) -> u8 {
-        match self {
-            Kernels::Baseline => 0,
-            Kernels::Avx2 => 1,
-            Kernels::Avx512 => 2,
-        }
+        self as u8
     }
 
     fn from_rank(r: u8) -> Kernels {
@@ -158,13 +154,10 @@ impl Kernels {
         }
     }
 
-    /// `self`, or `cap` (if usable, else the next narrower copy) where `self` is wider.
+    /// `self` (a usable copy), or `cap` (if usable, else the next narrower copy) where `self`
+    /// is wider.
     fn capped(self, cap: Kernels) -> Kernels {
-        if self.rank() <= cap.rank() {
-            self
-        } else {
-            cap.usable()
-        }
+        self.min(cap).usable()
     }
 
     /// `self` if available, else the next narrower copy that is.
